@@ -1,0 +1,434 @@
+"""FOV-constrained linear MPC for tracking a moving landing pad, solved with OSQP directly.
+
+This is the reference horizontal controller of the benchmark (the seed system's MPC, with the
+defects listed in ``SEED_NOTES.md`` fixed). Per step it solves, for the horizontal relative
+position ``x = p_drone - p_target`` (world frame, metres) and the drone's horizontal velocity
+command ``u`` (m/s), with the target velocity ``v_tag`` held constant over the horizon::
+
+    minimise    sum_{k=0}^{N-1}  x[k+1]' Q x[k+1] + (u[k] - v_tag)' R (u[k] - v_tag)
+                                 + (u[k] - u[k-1])' R_diff (u[k] - u[k-1]) + W 1' s[k+1]
+    subject to  x[k+1] = x[k] + dt (u[k] - v_tag),     x[0] given, u[-1] = last command
+                -v_max <= u[k] <= v_max                 (hard, per axis)
+                -b - s[k+1] <= x[k+1] <= b + s[k+1],    s[k+1] >= 0   (soft, per axis)
+
+with ``Q = q I``, ``R = r I``, ``R_diff = r_d I`` and ``b`` the per-world-axis camera-footprint
+bound from :func:`camera_footprint_bound_m`. The L1 slack keeps the QP feasible when the tag
+already sits outside the bound (or the rover outruns ``v_max``) while pulling it back in.
+
+QP layout (sparse, not condensed): the decision vector is ``z = [u(0..N-1), x(1..N), s(1..N)]``,
+each block stored step-major as ``(N, 2)`` (index ``2 k + axis``). The dynamics are equality
+rows, so ``P`` and ``A`` are banded and OSQP's sparse LDL' factorisation stays cheap. ``P`` and
+``A`` are built once; :meth:`FovMpc.solve` only rewrites the vectors ``q`` (depends on
+``v_tag`` and ``u[-1]``), ``l``/``u`` (depend on ``x[0]``, ``v_tag`` and ``b``), then solves
+warm-started from the previous solution.
+
+The hard input bound is also enforced on the output by clipping: ADMM meets constraints only
+to its tolerance, and ``|command| <= max_speed_mps`` is a guarantee callers may rely on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+from uav_land_env.validation import (
+    check_int_range,
+    check_non_negative,
+    check_positive,
+    check_range,
+)
+
+AXES = 2
+"""Horizontal world axes (x east, y north); the two axes share the weights and the bound."""
+
+_ACCEPTED_STATUSES = frozenset(
+    {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
+)
+"""OSQP statuses whose iterate is used. ``solved inaccurate`` still meets 10x the tolerances
+(about 1e-3 here), far below what a velocity command needs; anything else falls back."""
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    """Weights, horizon, speed limit and OSQP settings of :class:`FovMpc`.
+
+    The weights and the horizon are the seed system's. ``max_speed_mps`` is not: the seed
+    used 1.0 m/s, which caps the rover speed it can ever land on at 1 m/s. The default
+    10 m/s lets the drone keep up with an 8 m/s rover and still close a gap at 2 m/s.
+
+    The OSQP settings were tuned with ``benchmarks/mpc_speed.py`` for speed at an accuracy
+    of about 1e-4 m/s on the first command (polishing makes warm-started solves exact on the
+    active set at a small cost and is what keeps the first command within 1e-3 m/s of an
+    interior-point solution).
+    """
+
+    horizon_steps: int = 20
+    """Prediction horizon N (steps)."""
+    dt_s: float = 0.05
+    """Prediction step (s); the seed ran the MPC at 20 Hz with this step."""
+    position_weight: float = 14.0
+    """Q = position_weight * I on x[k+1] (1/m^2 units of the cost)."""
+    effort_weight: float = 8.0
+    """R = effort_weight * I on u[k] - v_tag, the velocity relative to the target."""
+    rate_weight: float = 4.0
+    """R_diff = rate_weight * I on u[k] - u[k-1]."""
+    slack_weight: float = 1000.0
+    """W, the L1 penalty per metre of footprint-bound violation per step and axis."""
+    max_speed_mps: float = 10.0
+    """Hard per-axis bound on the horizontal velocity command."""
+    eps_abs: float = 1e-4
+    """OSQP absolute tolerance."""
+    eps_rel: float = 1e-4
+    """OSQP relative tolerance."""
+    max_iter: int = 4000
+    """OSQP iteration cap; reaching it is a failed solve (fallback)."""
+    polishing: bool = True
+    """Run OSQP's solution polishing (active-set refinement) after ADMM."""
+    check_termination_every: int = 5
+    """OSQP checks convergence every this many iterations (warm starts converge in few)."""
+
+    def __post_init__(self) -> None:
+        check_int_range("horizon_steps", self.horizon_steps, 1, 10_000)
+        check_positive("dt_s", self.dt_s)
+        check_positive("position_weight", self.position_weight)
+        check_non_negative("effort_weight", self.effort_weight)
+        check_non_negative("rate_weight", self.rate_weight)
+        check_positive("slack_weight", self.slack_weight)
+        check_positive("max_speed_mps", self.max_speed_mps)
+        check_range("eps_abs", self.eps_abs, 0.0, 1.0)
+        check_range("eps_rel", self.eps_rel, 0.0, 1.0)
+        if self.eps_abs == 0.0 and self.eps_rel == 0.0:
+            raise ValueError("eps_abs and eps_rel cannot both be 0; set one of them > 0, e.g. 1e-4")
+        check_int_range("max_iter", self.max_iter, 1, None)
+        if not isinstance(self.polishing, bool):
+            raise TypeError(f"polishing must be a bool, got {self.polishing!r}")
+        check_int_range("check_termination_every", self.check_termination_every, 1, None)
+
+    def osqp_settings(self) -> dict[str, object]:
+        """Keyword settings for ``osqp.OSQP.setup``."""
+        return {
+            "verbose": False,
+            "warm_starting": True,
+            "eps_abs": self.eps_abs,
+            "eps_rel": self.eps_rel,
+            "max_iter": self.max_iter,
+            "polishing": self.polishing,
+            "check_termination": self.check_termination_every,
+        }
+
+
+@dataclass(frozen=True)
+class MpcSolution:
+    """One MPC step's result. Arrays are read-only.
+
+    ``planned_commands_mps`` and ``predicted_relative_positions_m`` are consistent: the
+    prediction is the exact roll-out of the (clipped) plan through the model, so
+    ``x[k+1] = x[k] + dt (u[k] - v_tag)`` holds to rounding. On a fallback the plan holds the
+    fallback command over the whole horizon.
+    """
+
+    command_mps: np.ndarray
+    """Horizontal velocity command to apply now, shape (2,), ``|.| <= max_speed_mps``."""
+    planned_commands_mps: np.ndarray
+    """The whole input plan u[0..N-1], shape (N, 2); row 0 is ``command_mps``."""
+    predicted_relative_positions_m: np.ndarray
+    """Predicted p_drone - p_target x[0..N], shape (N+1, 2); row 0 is the measured x[0]."""
+    status: str
+    """OSQP's status string (e.g. ``"solved"``), or why the solve was rejected."""
+    solve_time_s: float
+    """Wall time of the whole :meth:`FovMpc.solve` call (validation, update, OSQP, roll-out)."""
+    used_fallback: bool
+    """True when the solver result was rejected and the fallback command was returned."""
+    max_slack_m: float
+    """Largest footprint-bound violation along the prediction (m); 0 when the bound holds."""
+    solver_iterations: int = field(default=0)
+    """ADMM iterations OSQP used (diagnostic)."""
+
+
+def vertical_fov_rad(hfov_rad: float, image_width_px: int, image_height_px: int) -> float:
+    """Vertical field of view of a pinhole camera with square pixels.
+
+    ``vfov = 2 atan(tan(hfov / 2) * height / width)``; for the default 1.74 rad, 640x480
+    camera this is about 1.45 rad.
+    """
+    check_range("hfov_rad", hfov_rad, 0.0, math.pi, low_inclusive=False, high_inclusive=False)
+    check_int_range("image_width_px", image_width_px, 1, None)
+    check_int_range("image_height_px", image_height_px, 1, None)
+    return 2.0 * math.atan(math.tan(0.5 * hfov_rad) * image_height_px / image_width_px)
+
+
+def camera_footprint_bound_m(
+    height_above_pad_m: float,
+    hfov_rad: float,
+    vfov_rad: float,
+    yaw_rad: float,
+    margin_m: float = 0.25,
+    fraction: float = 0.8,
+    minimum_bound_m: float = 0.05,
+) -> np.ndarray:
+    """Per-world-axis bound ``b`` on ``|p_drone - p_target|`` that keeps the tag in view.
+
+    The downward camera sees, on the pad plane ``height_above_pad_m`` below it (camera
+    height, i.e. the body height minus the 0.10 m camera offset, minus the pad top), a
+    rectangle centred under the camera with half extents ``h tan(vfov / 2)`` along the body
+    x (forward) axis and ``h tan(hfov / 2)`` along the body y (left) axis: the image width
+    spans body y, as for a camera pitched down from looking forward. The body is yawed by
+    ``yaw_rad`` (ENU, from world x, counter-clockwise). The result is the largest-area
+    world-axis-aligned box inscribed in that rotated rectangle, scaled by ``fraction`` (lens
+    edges, attitude tilt), minus ``margin_m`` (the tag's own half size: 0.25 m is half the
+    printed 0.40 m tag with its border), floored at ``minimum_bound_m`` so that the MPC's
+    soft box never collapses.
+
+    Returns a new array ``[b_x, b_y]`` in metres.
+    """
+    height = check_non_negative("height_above_pad_m", height_above_pad_m)
+    hfov = check_range("hfov_rad", hfov_rad, 0.0, math.pi, low_inclusive=False, high_inclusive=False)
+    vfov = check_range("vfov_rad", vfov_rad, 0.0, math.pi, low_inclusive=False, high_inclusive=False)
+    yaw = check_range("yaw_rad", yaw_rad)
+    margin = check_non_negative("margin_m", margin_m)
+    scale = check_range("fraction", fraction, 0.0, 1.0, low_inclusive=False)
+    floor = check_positive("minimum_bound_m", minimum_bound_m)
+
+    half_forward_m = height * math.tan(0.5 * vfov)
+    half_left_m = height * math.tan(0.5 * hfov)
+    box_x_m, box_y_m = _largest_inscribed_box(half_forward_m, half_left_m, yaw)
+    bound = np.array([box_x_m, box_y_m]) * scale - margin
+    return np.maximum(bound, floor)
+
+
+def _largest_inscribed_box(half_forward_m: float, half_left_m: float, yaw_rad: float) -> tuple[float, float]:
+    """Half extents of the largest-area world-axis-aligned box inside a yawed rectangle.
+
+    The box corners (+-bx, +-by) lie in the rectangle iff their projections on the body axes
+    stay within the half extents: ``bx |c| + by |s| <= a`` (forward) and
+    ``bx |s| + by |c| <= d`` (left). Maximising ``bx by`` (strictly log-concave) over that
+    polygon has its optimum either where one constraint alone is active (at its midpoint) or
+    at the two constraints' intersection.
+    """
+    cos_abs, sin_abs = abs(math.cos(yaw_rad)), abs(math.sin(yaw_rad))
+    a, d = half_forward_m, half_left_m
+    if a <= 0.0 or d <= 0.0:
+        return 0.0, 0.0
+
+    def fits(bx: float, by: float) -> bool:
+        slack = 1e-12 * max(a, d)
+        return bx * cos_abs + by * sin_abs <= a + slack and bx * sin_abs + by * cos_abs <= d + slack
+
+    candidates = []
+    if cos_abs > 0.0 and sin_abs > 0.0:
+        for limit in (a, d):  # one constraint active: the midpoint of its segment
+            bx = limit / (2.0 * (cos_abs if limit is a else sin_abs))
+            by = limit / (2.0 * (sin_abs if limit is a else cos_abs))
+            if fits(bx, by):
+                candidates.append((bx, by))
+    determinant = cos_abs * cos_abs - sin_abs * sin_abs
+    if abs(determinant) > 1e-12:  # both constraints active
+        bx = (a * cos_abs - d * sin_abs) / determinant
+        by = (d * cos_abs - a * sin_abs) / determinant
+        if bx >= 0.0 and by >= 0.0 and fits(bx, by):
+            candidates.append((bx, by))
+    if not candidates:  # only reachable through rounding at 45 deg with a == d
+        side = min(a, d) / (cos_abs + sin_abs)
+        candidates.append((side, side))
+    return max(candidates, key=lambda box: box[0] * box[1])
+
+
+class FovMpc:
+    """The reference FOV-constrained MPC; one instance per drone (it keeps warm-start state).
+
+    Failure handling: every solve's OSQP status is checked. If it is not ``solved`` or
+    ``solved inaccurate``, or the iterate is not finite, the step falls back to the previous
+    command clipped to ``+-max_speed_mps`` (the seed's behaviour). Holding the last command
+    is continuous (no velocity jump, so no attitude spike under the tag) and it was computed
+    for a state one step away; the alternative, the target-velocity feed-forward, would
+    stop closing the gap and jumps whenever the velocity estimate is noisy. Each fallback
+    increments :attr:`fallback_count` and re-seeds the warm start from the last good solution
+    so that one bad iterate does not poison the next solve.
+
+    Example::
+
+        mpc = FovMpc(MpcConfig())
+        bound = camera_footprint_bound_m(4.0, 1.74, vertical_fov_rad(1.74, 640, 480), 0.0)
+        step = mpc.solve(np.array([1.0, -0.5]), np.array([0.5, 0.0]), np.zeros(2), bound)
+        drone.set_velocity(step.command_mps)
+    """
+
+    def __init__(self, config: MpcConfig | None = None) -> None:
+        self.config = MpcConfig() if config is None else config
+        if not isinstance(self.config, MpcConfig):
+            raise TypeError(f"config must be an MpcConfig, got {type(self.config).__name__}")
+        self.fallback_count = 0
+        """Number of solves that returned the fallback command since construction."""
+        self._build()
+
+    # -- construction -------------------------------------------------------------------
+    def _build(self) -> None:
+        cfg = self.config
+        n, dt = cfg.horizon_steps, cfg.dt_s
+        block = n * AXES  # size of each of the u, x, s blocks and of each row block
+        self._u_cols = slice(0, block)
+        self._x_cols = slice(block, 2 * block)
+        self._s_cols = slice(2 * block, 3 * block)
+        self._dynamics_rows = slice(0, block)
+        self._input_rows = slice(block, 2 * block)
+        self._soft_upper_rows = slice(2 * block, 3 * block)  # x - s <= b
+        self._soft_lower_rows = slice(3 * block, 4 * block)  # x + s >= -b
+        self._slack_rows = slice(4 * block, 5 * block)  # s >= 0
+
+        eye_axes = sparse.identity(AXES, format="csc")
+        eye_block = sparse.identity(block, format="csc")
+        # sum_k (u_k - u_{k-1})^2 with u_{-1} fixed: D'D, D the first-difference matrix.
+        first_difference = sparse.eye(n, format="csc") - sparse.eye(n, k=-1, format="csc")
+        rate_hessian = sparse.kron(first_difference.T @ first_difference, eye_axes)
+        input_hessian = cfg.effort_weight * eye_block + cfg.rate_weight * rate_hessian
+        # OSQP minimises 1/2 z'Pz + q'z, hence the factor 2.
+        hessian = 2.0 * sparse.block_diag(
+            [input_hessian, cfg.position_weight * eye_block, sparse.csc_matrix((block, block))],
+            format="csc",
+        )
+        # x[k+1] - x[k] - dt u[k] = -dt v_tag (+ x[0] on the first step).
+        shift = sparse.kron(sparse.eye(n, k=-1), eye_axes)
+        dynamics = sparse.hstack([-dt * eye_block, eye_block - shift, sparse.csc_matrix((block, block))])
+        zeros = sparse.csc_matrix((block, block))
+        # The soft-box and slack rows are scaled by W / 3: their multipliers are bounded by
+        # W = 1000, two orders above the others, and ADMM converged about 5x slower (p99
+        # iterations) unscaled; OSQP's own Ruiz equilibration does not see the dual scale.
+        soft = self._soft_row_scale = cfg.slack_weight / 3.0
+        soft_eye = soft * eye_block
+        constraints = sparse.vstack(
+            [
+                dynamics,
+                sparse.hstack([eye_block, zeros, zeros]),
+                sparse.hstack([zeros, soft_eye, -soft_eye]),
+                sparse.hstack([zeros, soft_eye, soft_eye]),
+                sparse.hstack([zeros, zeros, soft_eye]),
+            ],
+            format="csc",
+        )
+
+        self._q = np.zeros(3 * block)
+        self._q[self._s_cols] = cfg.slack_weight
+        self._lower = np.empty(5 * block)
+        self._upper = np.empty(5 * block)
+        self._lower[self._input_rows] = -cfg.max_speed_mps
+        self._upper[self._input_rows] = cfg.max_speed_mps
+        self._lower[self._soft_upper_rows] = -np.inf
+        self._upper[self._soft_lower_rows] = np.inf
+        self._lower[self._slack_rows] = 0.0
+        self._upper[self._slack_rows] = np.inf
+        # Step-major (N, 2) views of the vector entries that change every solve.
+        self._q_input = self._q[self._u_cols].reshape(n, AXES)
+        self._lower_dynamics = self._lower[self._dynamics_rows].reshape(n, AXES)
+        self._upper_dynamics = self._upper[self._dynamics_rows].reshape(n, AXES)
+        self._upper_soft = self._upper[self._soft_upper_rows].reshape(n, AXES)
+        self._lower_soft = self._lower[self._soft_lower_rows].reshape(n, AXES)
+        # A neutral problem (x0 = v = u_prev = 0, b = 1) makes the setup data valid.
+        self._fill_vectors(np.zeros(AXES), np.zeros(AXES), np.zeros(AXES), np.ones(AXES))
+
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            sparse.triu(hessian, format="csc"),
+            self._q,
+            constraints,
+            self._lower,
+            self._upper,
+            **cfg.osqp_settings(),
+        )
+        self._last_good_primal: np.ndarray | None = None
+        self._last_good_dual: np.ndarray | None = None
+
+    def _fill_vectors(self, x0: np.ndarray, v_tag: np.ndarray, u_prev: np.ndarray, bound: np.ndarray) -> None:
+        cfg = self.config
+        self._q_input[:] = (-2.0 * cfg.effort_weight) * v_tag
+        self._q_input[0] -= (2.0 * cfg.rate_weight) * u_prev
+        self._lower_dynamics[:] = -cfg.dt_s * v_tag
+        self._lower_dynamics[0] += x0
+        self._upper_dynamics[:] = self._lower_dynamics
+        np.multiply(bound, self._soft_row_scale, out=self._upper_soft[0])
+        self._upper_soft[1:] = self._upper_soft[0]
+        np.negative(self._upper_soft, out=self._lower_soft)
+
+    # -- per step -----------------------------------------------------------------------
+    def solve(
+        self,
+        relative_position_m: np.ndarray,
+        target_velocity_mps: np.ndarray,
+        last_command_mps: np.ndarray,
+        footprint_bound_m: np.ndarray,
+    ) -> MpcSolution:
+        """Solve one MPC step and return the command to apply now.
+
+        Args:
+            relative_position_m: x[0] = p_drone - p_target, horizontal world frame, shape (2,).
+            target_velocity_mps: v_tag, the target's horizontal velocity, shape (2,).
+            last_command_mps: u[-1], the command applied on the previous step, shape (2,).
+            footprint_bound_m: b > 0 per world axis, e.g. from :func:`camera_footprint_bound_m`.
+        """
+        start = time.perf_counter()
+        x0 = _vector2("relative_position_m", relative_position_m)
+        v_tag = _vector2("target_velocity_mps", target_velocity_mps)
+        u_prev = _vector2("last_command_mps", last_command_mps)
+        bound = _vector2("footprint_bound_m", footprint_bound_m)
+        if not (bound[0] > 0.0 and bound[1] > 0.0):
+            raise ValueError(f"footprint_bound_m must be > 0 on both axes, got {bound.tolist()}")
+
+        cfg = self.config
+        self._fill_vectors(x0, v_tag, u_prev, bound)
+        self._solver.update(q=self._q, l=self._lower, u=self._upper)
+        result = self._solver.solve(raise_error=False)
+        status = result.info.status
+        plan = result.x[self._u_cols]
+        accepted = result.info.status_val in _ACCEPTED_STATUSES and bool(np.isfinite(plan).all())
+        if accepted:
+            self._last_good_primal = result.x.copy()
+            self._last_good_dual = result.y.copy()
+            plan = np.clip(plan.reshape(cfg.horizon_steps, AXES), -cfg.max_speed_mps, cfg.max_speed_mps)
+        else:
+            if result.info.status_val in _ACCEPTED_STATUSES:
+                status = "non-finite solution"
+            self.fallback_count += 1
+            self._reseed_warm_start()
+            plan = np.empty((cfg.horizon_steps, AXES))
+            plan[:] = np.clip(u_prev, -cfg.max_speed_mps, cfg.max_speed_mps)
+
+        predicted = np.empty((cfg.horizon_steps + 1, AXES))
+        predicted[0] = x0
+        np.cumsum((plan - v_tag) * cfg.dt_s, axis=0, out=predicted[1:])
+        predicted[1:] += x0
+        max_slack_m = max(0.0, float((np.abs(predicted[1:]) - bound).max()))
+        plan.flags.writeable = False
+        predicted.flags.writeable = False
+        return MpcSolution(
+            command_mps=plan[0],
+            planned_commands_mps=plan,
+            predicted_relative_positions_m=predicted,
+            status=status,
+            solve_time_s=time.perf_counter() - start,
+            used_fallback=not accepted,
+            max_slack_m=max_slack_m,
+            solver_iterations=int(result.info.iter),
+        )
+
+    def _reseed_warm_start(self) -> None:
+        if self._last_good_primal is None:
+            self._solver.warm_start(x=np.zeros_like(self._q), y=np.zeros_like(self._lower))
+        else:
+            self._solver.warm_start(x=self._last_good_primal, y=self._last_good_dual)
+
+
+def _vector2(name: str, value: np.ndarray) -> np.ndarray:
+    """``value`` as a finite float array of shape (2,), or a ValueError naming ``name``."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be a length-2 array of finite numbers, got {value!r}") from error
+    if array.shape != (AXES,):
+        raise ValueError(f"{name} must have shape (2,), got shape {array.shape}")
+    if not (math.isfinite(array[0]) and math.isfinite(array[1])):
+        raise ValueError(f"{name} must be finite, got {array.tolist()}")
+    return array

@@ -1,0 +1,384 @@
+"""Typed, validated configuration of an environment, and scenario loading.
+
+A scenario is a YAML file under ``configs/scenarios/`` (or any path) holding a nested
+mapping that overrides the defaults of :class:`EnvConfig`; ``overrides`` then apply dotted
+keys on top (``{"rover.speed_mps": 2.0}``). Every part of the simulation owns its
+parameters as a frozen dataclass that validates itself, so a bad value fails at load time
+with an error that names the field; an unknown key fails with the closest valid names.
+
+Example::
+
+    config = load_config("seed_straight", {"rover.speed_mps": 2.0})
+    config.rover.speed_mps  # 2.0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from uav_land_env.sensors.camera import CameraConfig
+from uav_land_env.sensors.geometric_tags import GeometricTagModelConfig
+from uav_land_env.sensors.navigation import SensorsConfig, check_rates
+from uav_land_env.sensors.tag_bundle import TagBundleConfig
+from uav_land_env.sim.airframe import AirframeConfig
+from uav_land_env.sim.autopilot import AutopilotConfig
+from uav_land_env.sim.battery import BatteryConfig
+from uav_land_env.sim.rover import RoverConfig
+from uav_land_env.validation import (
+    check_choice,
+    check_int_range,
+    check_range,
+    check_vector,
+)
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+def _installed_config_dir() -> Path:
+    # In a source checkout (editable install) configs/ sits next to the package; in a
+    # wheel it is installed as the uav_land_env.configs package data.
+    if (CONFIG_DIR / "scenarios").is_dir():
+        return CONFIG_DIR
+    return Path(__file__).resolve().parent / "configs"
+
+
+SCENARIO_DIR = _installed_config_dir() / "scenarios"
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Rates of the simulation.
+
+    Attributes:
+        physics_hz: PyBullet and autopilot inner-loop rate.
+        control_hz: agent step rate (one offboard setpoint per step); must divide
+            ``physics_hz``.
+        solver_iterations: PyBullet constraint-solver iterations per step.
+    """
+
+    physics_hz: float = 240.0
+    control_hz: float = 20.0
+    solver_iterations: int = 10
+
+    def __post_init__(self) -> None:
+        check_range("sim.physics_hz", self.physics_hz, 60.0, 2000.0)
+        check_range("sim.control_hz", self.control_hz, 1.0, 240.0)
+        check_int_range("sim.solver_iterations", self.solver_iterations, 1, 200)
+        ratio = self.physics_hz / self.control_hz
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"sim.control_hz = {self.control_hz:g} must divide sim.physics_hz = "
+                f"{self.physics_hz:g} (e.g. 10, 20, 30, 40, 60, 80, 120 or 240 for 240 Hz)"
+            )
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return round(self.physics_hz / self.control_hz)
+
+    @property
+    def physics_dt_s(self) -> float:
+        return 1.0 / self.physics_hz
+
+    @property
+    def control_dt_s(self) -> float:
+        return 1.0 / self.control_hz
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Start state and episode-ending rules.
+
+    Attributes:
+        start: ``"ground"`` (disarmed at home, as the reference system) or ``"airborne"``
+            (armed in OFFBOARD near the rover, for RL curricula).
+        drone_start_yaw_rad: heading at the start; ``drone_start_yaw_jitter_rad`` adds a
+            uniform jitter.
+        airborne_height_m: (min, max) start height above the ground for airborne starts.
+        airborne_offset_m: maximum horizontal start offset from the pad (uniform disc).
+        airborne_match_rover_velocity: airborne starts move with the rover.
+        crash_impact_speed_mps: relative speed at first contact above which it is a crash.
+        crash_tilt_rad: tilt that counts as a crash (in contact, or in flight if beyond
+            90 deg).
+        landed_settle_time_s: continuous contact time that makes a landing.
+        landed_max_relative_speed_mps: relative speed to the surface allowed at landing.
+        landed_max_tilt_rad: tilt allowed at landing.
+        max_altitude_m: above this height the episode ends ``out_of_bounds``.
+        max_rover_distance_m: horizontal distance to the rover that ends it likewise.
+    """
+
+    start: str = "ground"
+    drone_start_yaw_rad: float = 0.0
+    drone_start_yaw_jitter_rad: float = 0.0
+    airborne_height_m: tuple[float, float] = (2.0, 6.0)
+    airborne_offset_m: float = 3.0
+    airborne_match_rover_velocity: bool = True
+    crash_impact_speed_mps: float = 1.5
+    crash_tilt_rad: float = 1.0
+    landed_settle_time_s: float = 0.3
+    landed_max_relative_speed_mps: float = 0.5
+    landed_max_tilt_rad: float = 0.35
+    max_altitude_m: float = 30.0
+    max_rover_distance_m: float = 100.0
+
+    def __post_init__(self) -> None:
+        check_choice("task.start", self.start, ("ground", "airborne"))
+        check_range("task.drone_start_yaw_rad", self.drone_start_yaw_rad, -math.pi, math.pi)
+        check_range("task.drone_start_yaw_jitter_rad", self.drone_start_yaw_jitter_rad, 0, math.pi)
+        low, high = check_vector("task.airborne_height_m", self.airborne_height_m, 2, 1.0, 25.0)
+        if low > high:
+            raise ValueError(f"task.airborne_height_m must be (min, max), got {(low, high)}")
+        check_range("task.airborne_offset_m", self.airborne_offset_m, 0.0, 50.0)
+        check_range("task.crash_impact_speed_mps", self.crash_impact_speed_mps, 0.1, 20.0)
+        check_range("task.crash_tilt_rad", self.crash_tilt_rad, 0.1, math.pi / 2)
+        check_range("task.landed_settle_time_s", self.landed_settle_time_s, 0.0, 5.0)
+        check_range("task.landed_max_relative_speed_mps",
+                    self.landed_max_relative_speed_mps, 0.0, 5.0)
+        check_range("task.landed_max_tilt_rad", self.landed_max_tilt_rad, 0.0, self.crash_tilt_rad)
+        check_range("task.max_altitude_m", self.max_altitude_m, 5.0, 500.0)
+        check_range("task.max_rover_distance_m", self.max_rover_distance_m, 5.0, 10000.0)
+        if high > self.max_altitude_m:
+            raise ValueError("task.airborne_height_m must stay below task.max_altitude_m")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights of the dense reward's named terms (see ``uav_land_env.reward``).
+
+    Attributes:
+        progress_weight: per metre of approach to the landing point.
+        tracking_weight: per step above the pad with the tag in view (at best).
+        smoothness_weight: per squared change of the normalised action.
+        time_penalty: per step.
+        success_bonus: on ``landed``.
+        accuracy_bonus: extra on ``landed``, times ``exp(-error / accuracy_scale_m)``.
+        accuracy_scale_m: touchdown error that earns 1/e of the accuracy bonus.
+        crash_penalty: on ``crashed``, ``out_of_bounds`` and ``battery_depleted``.
+        off_pad_penalty: on ``landed_off_pad``.
+    """
+
+    progress_weight: float = 1.0
+    tracking_weight: float = 0.05
+    smoothness_weight: float = 0.02
+    time_penalty: float = 0.01
+    success_bonus: float = 50.0
+    accuracy_bonus: float = 50.0
+    accuracy_scale_m: float = 0.05
+    crash_penalty: float = 50.0
+    off_pad_penalty: float = 25.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            check_range(f"reward.{f.name}", getattr(self, f.name), 0.0, 1e6)
+        check_range("reward.accuracy_scale_m", self.accuracy_scale_m, 1e-4, 10.0)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an environment instance.
+
+    The public calibration a real robot would also know (camera intrinsics and mount,
+    tag layout, autopilot limits, rates) lives here; a controller may read it through
+    ``env.unwrapped.config`` but never the simulator's internal state.
+    """
+
+    name: str = "default"
+    description: str = ""
+    sim: SimConfig = field(default_factory=SimConfig)
+    airframe: AirframeConfig = field(default_factory=AirframeConfig)
+    autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
+    rover: RoverConfig = field(default_factory=RoverConfig)
+    bundle: TagBundleConfig = field(default_factory=TagBundleConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    tag_model: GeometricTagModelConfig = field(default_factory=GeometricTagModelConfig)
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not isinstance(self.description, str):
+            raise TypeError("name and description must be strings")
+        check_rates(self.sensors, self.sim.control_hz)
+        bundle_x, bundle_y = self.bundle.pad_size_m
+        roof_x, roof_y = self.rover.roof_size_m
+        if bundle_x > roof_x + 1e-9 or bundle_y > roof_y + 1e-9:
+            raise ValueError(
+                f"bundle.pad_size_m {self.bundle.pad_size_m} must fit on rover.roof_size_m "
+                f"{self.rover.roof_size_m}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (YAML-ready) of every value."""
+        return _to_plain(dataclasses.asdict(self))
+
+
+# ----------------------------------------------------------------------------- loading
+def available_scenarios() -> list[str]:
+    """Names of the scenarios shipped in ``configs/scenarios/``."""
+    return sorted(path.stem for path in SCENARIO_DIR.glob("*.yaml"))
+
+
+def scenario_path(scenario: str | Path) -> Path:
+    """Resolve a scenario name or a YAML path, with a clear error if neither exists."""
+    if not isinstance(scenario, (str, Path)):
+        raise TypeError(f"scenario must be a name or a path, got {scenario!r}")
+    candidate = Path(scenario)
+    if candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
+        if not candidate.is_file():
+            raise ValueError(f"scenario file {str(candidate)!r} does not exist")
+        return candidate
+    path = SCENARIO_DIR / f"{scenario}.yaml"
+    if not path.is_file():
+        names = available_scenarios()
+        close = difflib.get_close_matches(str(scenario), names, n=3)
+        hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
+        raise ValueError(
+            f"unknown scenario {str(scenario)!r}.{hint} Available: {', '.join(names)} "
+            "(or pass a path to a YAML file)"
+        )
+    return path
+
+
+def read_yaml_mapping(path: Path) -> dict[str, Any]:
+    """``yaml.safe_load`` a file that must hold a mapping, with errors naming the file."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f"malformed YAML in {path}: {error}") from error
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(
+            f"{path} must hold a mapping of configuration sections, got {type(data).__name__}"
+        )
+    return data
+
+
+def load_config(
+    scenario: str | Path | Mapping[str, Any] = "seed_straight",
+    overrides: Mapping[str, Any] | None = None,
+) -> EnvConfig:
+    """Build an :class:`EnvConfig` from a scenario (name, path or mapping) and overrides."""
+    if isinstance(scenario, Mapping):
+        data = _deep_copy(dict(scenario))
+        data.setdefault("name", "custom")
+    else:
+        path = scenario_path(scenario)
+        data = read_yaml_mapping(path)
+        data.setdefault("name", path.stem)
+    for key, value in (overrides or {}).items():
+        _apply_override(data, key, value)
+    return build_dataclass(EnvConfig, data, "")
+
+
+def _apply_override(data: dict[str, Any], dotted_key: str, value: Any) -> None:
+    if not isinstance(dotted_key, str) or not dotted_key:
+        raise ValueError(f"override keys must be dotted strings, got {dotted_key!r}")
+    parts = dotted_key.split(".")
+    cls: Any = EnvConfig
+    for depth, part in enumerate(parts):
+        names = {f.name: f for f in dataclasses.fields(cls)}
+        if part not in names:
+            prefix = ".".join(parts[:depth])
+            valid = [f"{prefix}.{n}" if prefix else n for n in names]
+            close = difflib.get_close_matches(dotted_key, valid, n=3, cutoff=0.5)
+            hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
+            raise ValueError(
+                f"unknown override key {dotted_key!r}.{hint} Valid keys here: {', '.join(valid)}"
+            )
+        hint_type = typing.get_type_hints(cls)[part]
+        last = depth == len(parts) - 1
+        if not last and not dataclasses.is_dataclass(hint_type):
+            raise ValueError(f"override key {dotted_key!r}: {part!r} is a value, not a section")
+        if not last:
+            section = data.setdefault(part, {})
+            if not isinstance(section, dict):
+                raise ValueError(f"override key {dotted_key!r}: {part!r} is not a section")
+            data, cls = section, hint_type
+        else:
+            data[part] = value
+
+
+def build_dataclass(cls: type, data: Mapping[str, Any], path: str) -> Any:
+    """Instantiate dataclass ``cls`` from a nested mapping, checking keys and types."""
+    if not isinstance(data, Mapping):
+        raise TypeError(f"{path or 'configuration'} must be a mapping, got {data!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        name = f"{path}.{key}" if path else str(key)
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), list(fields), n=3)
+            hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
+            raise ValueError(
+                f"unknown configuration key {name!r}.{hint} "
+                f"Valid keys: {', '.join(fields)}"
+            )
+        kwargs[key] = _coerce(hints[key], value, name)
+    return cls(**kwargs)
+
+
+def _coerce(hint: Any, value: Any, name: str) -> Any:
+    if dataclasses.is_dataclass(hint):
+        return build_dataclass(hint, value, name)
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        options = typing.get_args(hint)
+        if value is None and type(None) in options:
+            return None
+        hint = next(o for o in options if o is not type(None))
+        return _coerce(hint, value, name)
+    if origin is tuple:
+        if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
+            raise TypeError(f"{name} must be a list, got {value!r}")
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ValueError(f"{name} must have {len(args)} elements, got {len(value)}")
+        return tuple(_coerce(a, v, f"{name}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise TypeError(f"{name} must be true or false, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise TypeError(f"{name} must be a number, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"{name} must be an integer, got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{name} must be a string, got {value!r}")
+        return value
+    return value
+
+
+def _to_plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _to_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_to_plain(v) for v in value]
+    return value
+
+
+def _deep_copy(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _deep_copy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_deep_copy(v) for v in value]
+    return value

@@ -1,0 +1,436 @@
+"""``MovingPadLanding-v0``: land a quadrotor on a moving rover's tag-marked pad."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from uav_land_env.config import EnvConfig, load_config
+from uav_land_env.frames import quat_to_rotation_matrix, rotation_matrix_to_quat
+from uav_land_env.observations import OBS_MODES, ObservationPacker
+from uav_land_env.reward import REWARD_TERMS, reward_terms
+from uav_land_env.sensors.geometric_tags import GeometricTagSensor
+from uav_land_env.sensors.navigation import DroneOdometry, RoverSensors
+from uav_land_env.sim.autopilot import FlightMode
+from uav_land_env.sim.simulation import Simulation
+
+#: Registered episode length: 2400 steps = 120 s at the default 20 Hz.
+DEFAULT_MAX_EPISODE_STEPS = 2400
+TAG_SOURCES = ("geometric",)
+OUTCOMES = ("landed", "crashed", "landed_off_pad", "out_of_bounds", "battery_depleted")
+
+
+class MovingPadLandingEnv(gym.Env):
+    """Land a PX4-like quadrotor on the AprilTag pad of a moving ground rover.
+
+    ## Description
+    A re-creation of a PX4 SITL + ROS 2 + Gazebo thesis system in PyBullet. An x500-class
+    quadrotor starts on the ground at its home point (or in the air, for RL curricula)
+    while a rover drives a scripted trajectory carrying a pad with a multi-scale
+    AprilTag bundle (tag36h11 ids 23/11/19, 0.40/0.15/0.05 m). The agent streams offboard
+    velocity setpoints to a simulated PX4 autopilot (NED inside, ENU outside), sees the
+    pad through a body-fixed downward camera, and must touch down on the pad's landing
+    point (the centre of tag 19). Physics runs at 240 Hz, the agent at 20 Hz.
+
+    ## Action Space
+    ``Box(4,)`` float32: the offboard setpoint ``[vx, vy, vz, yaw_rate]`` in the ENU world
+    frame, m/s and rad/s (CCW positive). Bounds are symmetric and physical:
+    ``±autopilot.max_horizontal_speed_mps`` (12), ``±autopilot.max_up_speed_mps`` (3),
+    ``±autopilot.max_yaw_rate_radps`` (1). Values beyond the bounds are clipped and counted
+    in ``info["action_clipped"]``; the autopilot further limits the horizontal speed norm
+    and the descent rate (1.5 m/s), as PX4 does. NaN/inf or a wrong shape raise
+    ``ValueError``. The autopilot arms and enters OFFBOARD once setpoints have streamed for
+    ``autopilot.offboard_entry_s`` (0.5 s); until then the drone sits disarmed.
+
+    ## Observation Space
+    A ``Dict`` of float32 ``Box`` entries; ``obs_mode="sensors"`` (default) has only what
+    the onboard stack has (autopilot odometry, status, battery, rover GPS/odometry/IMU
+    with their ages, the tag block); ``obs_mode="state"`` has privileged truth. The full
+    tables with units and frames are in :mod:`uav_land_env.observations` and
+    :mod:`uav_land_env.sensors.tag_block`.
+
+    ## Rewards
+    Dense, the sum of named terms reported in ``info`` as ``reward_*``: progress toward
+    the landing point (potential-based), staying above the pad inside the reference
+    funnel with the tag in view, command smoothness, a small time penalty, a success
+    bonus that grows with touchdown accuracy, and a crash penalty. Formulas in
+    :mod:`uav_land_env.reward`; weights in ``config.reward``.
+
+    ## Starting State
+    ``task.start="ground"``: disarmed on the ground at the home point (world origin),
+    heading ``task.drone_start_yaw_rad``; the rover starts around
+    ``rover.start_position_m`` (jittered by the seed) at rest and accelerates along its
+    trajectory. ``"airborne"``: armed in OFFBOARD at a random height and offset above the
+    pad, moving with the rover. Everything random is drawn from the seed.
+
+    ## Episode End
+    Termination (``info["outcome"]``): ``landed`` (stable contact on the pad, upright,
+    low relative speed; ``info["is_success"]`` and ``info["touchdown_error_m"]``),
+    ``crashed`` (hard impact, body contact, excessive tilt), ``landed_off_pad`` (came to
+    rest on the ground or on the roof outside the pad), ``out_of_bounds`` (too high or too
+    far from the rover), ``battery_depleted``. Truncation only by the registered time
+    limit (2400 steps, 120 s).
+
+    ## Arguments
+    ```python
+    import gymnasium as gym
+    import uav_land_env
+    env = gym.make("MovingPadLanding-v0", scenario="seed_straight", obs_mode="sensors",
+                   tag_source="geometric", render_mode=None,
+                   overrides={"rover.speed_mps": 2.0})
+    ```
+    ``scenario``: a name in ``configs/scenarios/`` (``seed_straight``, ``straight_fast``,
+    ``circle``, ``figure8``, ``lane_change``, ``stop_and_go``, ``random``) or a YAML path.
+    ``overrides``: dotted keys into :class:`~uav_land_env.config.EnvConfig`.
+    ``config``: a ready :class:`EnvConfig` instead of a scenario.
+    ``render_mode``: ``"rgb_array"`` (chase camera) or ``"human"`` (PyBullet GUI).
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+
+    def __init__(
+        self,
+        scenario: str | Path | Mapping[str, Any] = "seed_straight",
+        obs_mode: str = "sensors",
+        tag_source: str = "geometric",
+        render_mode: str | None = None,
+        overrides: Mapping[str, Any] | None = None,
+        config: EnvConfig | None = None,
+    ) -> None:
+        if obs_mode not in OBS_MODES:
+            raise ValueError(
+                f"obs_mode must be one of {', '.join(map(repr, OBS_MODES))}, got {obs_mode!r}"
+            )
+        if tag_source not in TAG_SOURCES:
+            raise ValueError(
+                f"tag_source must be one of {', '.join(map(repr, TAG_SOURCES))}, got "
+                f"{tag_source!r}"
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
+            )
+        if config is not None and not isinstance(config, EnvConfig):
+            raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
+        self.config = config if config is not None else load_config(scenario, overrides)
+        self.obs_mode = obs_mode
+        self.tag_source = tag_source
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": self.config.sim.control_hz}
+
+        self._sim = Simulation(self.config, gui=render_mode == "human")
+        self._odometry = DroneOdometry(self.config.sensors.drone_odometry)
+        self._rover_sensors = RoverSensors(self.config.sensors)
+        self._tag_sensor = GeometricTagSensor(
+            self.config.camera, self.config.bundle, self.config.tag_model
+        )
+        self._packer = ObservationPacker(obs_mode)
+        self.observation_space = self._packer.space
+        ap = self.config.autopilot
+        self._action_high = np.array(
+            [ap.max_horizontal_speed_mps, ap.max_horizontal_speed_mps, ap.max_up_speed_mps,
+             ap.max_yaw_rate_radps], dtype=np.float32
+        )  # fmt: skip
+        self.action_space = spaces.Box(-self._action_high, self._action_high, dtype=np.float32)
+        self._previous_action = np.zeros(4, dtype=np.float32)
+        self._steps = 0
+        self._outcome: str | None = None
+        self._closed = False
+
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        rng = self.np_random
+        cfg = self.config
+        task = cfg.task
+        max_steps = (self.spec.max_episode_steps if self.spec is not None else None) or (
+            DEFAULT_MAX_EPISODE_STEPS
+        )
+        duration_s = max_steps * cfg.sim.control_dt_s + 5.0
+        sim = self._sim
+        sim.reset_rover(rng, duration_s)
+        yaw = task.drone_start_yaw_rad + task.drone_start_yaw_jitter_rad * rng.uniform(-1, 1)
+        airborne = task.start == "airborne"
+        # Both branches draw the same numbers, so the rest of the episode's randomness
+        # does not depend on the start mode.
+        radius = task.airborne_offset_m * math.sqrt(rng.uniform())
+        bearing = rng.uniform(-math.pi, math.pi)
+        height = rng.uniform(*task.airborne_height_m)
+        if airborne:
+            rx, ry = sim.rover.position_m
+            position = (rx + radius * math.cos(bearing), ry + radius * math.sin(bearing), height)
+            vx, vy = sim.rover.velocity_mps if task.airborne_match_rover_velocity else (0, 0)
+            velocity = (vx, vy, 0.0)
+        else:
+            position = (0.0, 0.0, cfg.airframe.leg_length_m + 0.002)
+            velocity = (0.0, 0.0, 0.0)
+        sim.reset_drone(position, yaw, velocity, airborne)
+        self._odometry.reset(rng)
+        sim.autopilot.position_drift_ned_m = _enu_to_ned_tuple(self._odometry.drift_enu_m)
+        self._rover_sensors.reset(rng, 0.0)
+        self._tag_sensor.reset()
+        self._previous_action = np.zeros(4, dtype=np.float32)
+        if airborne:
+            self._previous_action[:2] = velocity[:2]
+        self._steps = 0
+        self._outcome = None
+        self._action_clipped_total = 0
+        self._airborne_seen = airborne
+        self._rover_sensors.sample(
+            0.0, cfg.sim.control_dt_s, rng, sim.rover.position_m,
+            sim.rover.body_velocity_mps(), sim.rover.yaw_rate_radps,
+        )
+        obs = self._observe()
+        self._previous_distance_m = self._distance_to_landing_point()
+        return obs, self._info({}, 0)
+
+    def step(
+        self, action: Any
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self._closed:
+            raise RuntimeError("step() called on a closed environment; create a new one")
+        if self._outcome is not None:
+            raise RuntimeError(
+                f"the episode has ended ({self._outcome}); call reset() before step()"
+            )
+        action = self._validate_action(action)
+        clipped = np.clip(action, -self._action_high, self._action_high)
+        n_clipped = int(np.count_nonzero(clipped != action))
+        self._action_clipped_total += n_clipped
+        cfg = self.config
+        sim = self._sim
+        ap = sim.autopilot
+        now = sim.time_s
+        ap.receive_setpoint(now, (float(clipped[0]), float(clipped[1]), float(clipped[2])),
+                            float(clipped[3]))
+        ap.update_mode(now, sim.battery.soc)
+        sim.advance()
+        self._steps += 1
+        rng = self.np_random
+        dt = cfg.sim.control_dt_s
+        self._odometry.advance(dt, rng)
+        ap.position_drift_ned_m = _enu_to_ned_tuple(self._odometry.drift_enu_m)
+        self._rover_sensors.sample(
+            sim.time_s, dt, rng, sim.rover.position_m, sim.rover.body_velocity_mps(),
+            sim.rover.yaw_rate_radps,
+        )
+        obs = self._observe()
+
+        outcome, touchdown_error = self._check_outcome()
+        distance = self._distance_to_landing_point()
+        pad_origin, _ = sim.pad_pose()
+        pos = sim.drone_position_m
+        horizontal_error = math.hypot(pos[0] - pad_origin[0], pos[1] - pad_origin[1])
+        height = pos[2] - cfg.airframe.leg_length_m - pad_origin[2]
+        change = (clipped - self._previous_action) / self._action_high
+        terms = reward_terms(
+            cfg.reward, self._previous_distance_m, distance, horizontal_error, height,
+            bool(self._last_tag_block["tag_visible"][0] > 0.5), change, outcome, touchdown_error,
+        )
+        self._previous_distance_m = distance
+        self._previous_action = clipped
+        reward = float(sum(terms.values()))
+        self._outcome = outcome
+        info = self._info(terms, n_clipped)
+        if outcome is not None:
+            info["outcome"] = outcome
+            info["is_success"] = outcome == "landed"
+            info["impact_speed_mps"] = sim.contact.max_impact_speed_mps
+            if touchdown_error is not None:
+                info["touchdown_error_m"] = touchdown_error
+        if self.render_mode == "human":
+            self._follow_camera()
+        return obs, reward, outcome is not None, False, info
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: a 480x640 chase-camera frame; ``human``: the GUI follows the drone."""
+        if self.render_mode == "rgb_array":
+            return self._chase_frame()
+        if self.render_mode == "human":
+            self._follow_camera()
+        return None
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._sim.close()
+
+    # ------------------------------------------------------------------ internals
+    def _validate_action(self, action: Any) -> np.ndarray:
+        try:
+            array = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise ValueError(
+                f"action must be 4 numbers [vx, vy, vz, yaw_rate], got {action!r}"
+            ) from error
+        if array.shape != (4,):
+            raise ValueError(
+                f"action must have shape (4,) = [vx, vy, vz, yaw_rate] (ENU m/s, rad/s), got "
+                f"shape {array.shape}"
+            )
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"action must be finite, got {array.tolist()}")
+        return array.astype(np.float32)
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        sim = self._sim
+        rng = self.np_random
+        rotation_true = sim.drone_rotation()
+        position = np.asarray(sim.drone_position_m)
+        velocity = np.asarray(sim.drone_velocity_mps)
+        rates = rotation_true.T @ np.asarray(sim.drone_angular_velocity_world_radps)
+        est_position, est_velocity, est_rotation, est_rates = self._odometry.measure(
+            rng, position, velocity, rotation_true, rates
+        )
+        pad_origin, pad_rotation = sim.pad_pose()
+        # The tag sensor runs in every mode: the reward's "tag in view" term needs it.
+        tag_block = self._tag_sensor.measure(
+            sim.time_s, rng, position, rotation_true, est_rotation, pad_origin, pad_rotation
+        )
+        self._last_tag_block = tag_block
+        ap = sim.autopilot
+        mode_one_hot = np.zeros(5)
+        mode_one_hot[int(ap.mode)] = 1.0
+        status = {
+            "autopilot_armed": (1.0 if ap.armed else 0.0,),
+            "autopilot_mode": mode_one_hot,
+            "battery_soc": (sim.battery.soc,),
+        }
+        if self.obs_mode == "state":
+            rover_v = sim.rover.velocity_mps
+            values = {
+                "drone_position_m": position,
+                "drone_velocity_mps": velocity,
+                "drone_quaternion_xyzw": _canonical_quat(sim.drone_quaternion_xyzw),
+                "drone_angular_velocity_radps": rates,
+                "rover_position_m": pad_origin,
+                "rover_velocity_mps": (rover_v[0], rover_v[1], 0.0),
+                "rover_yaw_rad": (sim.rover.yaw_rad,),
+                "rover_yaw_rate_radps": (sim.rover.yaw_rate_radps,),
+                "relative_position_m": pad_origin - position,
+                "relative_velocity_mps": (rover_v[0] - velocity[0], rover_v[1] - velocity[1],
+                                          -velocity[2]),
+                **status,
+            }
+        else:
+            values = {
+                "drone_position_m": est_position,
+                "drone_velocity_mps": est_velocity,
+                "drone_quaternion_xyzw": rotation_matrix_to_quat(est_rotation),
+                "drone_angular_velocity_radps": est_rates,
+                **status,
+                **self._rover_sensors.observation(sim.time_s),
+                **tag_block,
+            }
+        return self._packer.pack(values)
+
+    def _distance_to_landing_point(self) -> float:
+        sim = self._sim
+        pad_origin, _ = sim.pad_pose()
+        x, y, z = sim.drone_position_m
+        feet_z = z - self.config.airframe.leg_length_m
+        return math.sqrt((x - pad_origin[0]) ** 2 + (y - pad_origin[1]) ** 2
+                         + (feet_z - pad_origin[2]) ** 2)
+
+    def _check_outcome(self) -> tuple[str | None, float | None]:
+        sim = self._sim
+        task = self.config.task
+        contact = sim.contact
+        pos = sim.drone_position_m
+        feet_height = pos[2] - self.config.airframe.leg_length_m
+        if not self._airborne_seen and feet_height > 0.3:
+            self._airborne_seen = True
+        tilt = sim.tilt_rad()
+        if tilt > math.pi / 2:
+            return "crashed", None
+        if self._airborne_seen and (contact.surface != "none" or contact.body_contact):
+            if (contact.body_contact or contact.impact_speed_mps > task.crash_impact_speed_mps
+                    or tilt > task.crash_tilt_rad):
+                return "crashed", None
+            if contact.duration_s >= task.landed_settle_time_s - 1e-9:
+                vel = sim.drone_velocity_mps
+                if contact.surface == "ground":
+                    rvx = rvy = 0.0
+                else:
+                    rvx, rvy = sim.rover.velocity_mps
+                relative_speed = math.sqrt((vel[0] - rvx) ** 2 + (vel[1] - rvy) ** 2 + vel[2] ** 2)
+                if relative_speed <= task.landed_max_relative_speed_mps and (
+                    tilt <= task.landed_max_tilt_rad
+                ):
+                    if contact.surface == "pad":
+                        dx, dy = sim.pad_offset_xy(pos)
+                        return "landed", math.hypot(dx, dy)
+                    return "landed_off_pad", None
+        if pos[2] > task.max_altitude_m:
+            return "out_of_bounds", None
+        rx, ry = sim.rover.position_m
+        if math.hypot(pos[0] - rx, pos[1] - ry) > task.max_rover_distance_m:
+            return "out_of_bounds", None
+        if sim.battery.soc <= 0.0:
+            return "battery_depleted", None
+        return None, None
+
+    def _info(self, terms: dict[str, float], n_clipped: int) -> dict[str, Any]:
+        sim = self._sim
+        ap = sim.autopilot
+        info: dict[str, Any] = {
+            "time_s": sim.time_s,
+            "step": self._steps,
+            "mode": FlightMode(ap.mode).name,
+            "armed": ap.armed,
+            "action_clipped": n_clipped,
+            "action_clipped_total": self._action_clipped_total,
+            "tag_visible": bool(self._last_tag_block["tag_visible"][0] > 0.5),
+            "rover_trajectory": sim.rover.kind,
+        }
+        for name in REWARD_TERMS:
+            info[f"reward_{name}"] = terms.get(f"reward_{name}", 0.0)
+        return info
+
+    def _chase_frame(self, width: int = 640, height: int = 480) -> np.ndarray:
+        import pybullet as p
+
+        sim = self._sim
+        target = list(sim.drone_position_m)
+        rover_x, rover_y = sim.rover.position_m
+        # Look at the midpoint of drone and rover from behind the rover's heading.
+        target = [(target[0] + rover_x) / 2, (target[1] + rover_y) / 2, max(target[2] / 2, 0.5)]
+        distance = 6.0 + 0.5 * math.hypot(sim.drone_position_m[0] - rover_x,
+                                          sim.drone_position_m[1] - rover_y)
+        yaw_deg = math.degrees(sim.rover.yaw_rad) - 90.0
+        client = sim.world.client
+        view = client.computeViewMatrixFromYawPitchRoll(target, distance, yaw_deg, -30.0, 0.0, 2)
+        projection = client.computeProjectionMatrixFOV(60.0, width / height, 0.05, 200.0)
+        _, _, rgba, _, _ = client.getCameraImage(
+            width, height, view, projection, renderer=p.ER_TINY_RENDERER
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+
+    def _follow_camera(self) -> None:
+        sim = self._sim
+        sim.world.client.resetDebugVisualizerCamera(
+            6.0, math.degrees(sim.rover.yaw_rad) - 90.0, -30.0, list(sim.drone_position_m)
+        )
+
+
+def _enu_to_ned_tuple(v: np.ndarray) -> tuple[float, float, float]:
+    return (float(v[1]), float(v[0]), float(-v[2]))
+
+
+def _canonical_quat(q) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    return -q if q[3] < 0 else q
+
+
+__all__ = ["MovingPadLandingEnv", "OUTCOMES", "quat_to_rotation_matrix"]

@@ -1,0 +1,61 @@
+"""The dense reward, as named terms that add up to the reward.
+
+=====================  ==========================================================================
+term                   value per step
+=====================  ==========================================================================
+``reward_progress``    ``progress_weight * (d_prev - d)``, d = distance from the feet to the
+                       landing point (potential-based: it cannot be farmed by hovering)
+``reward_tracking``    ``tracking_weight * max(0, 1 - e / e_max)`` while the tag is in view, e =
+                       horizontal error to the landing point, e_max = max(0.2, 0.4 h) the
+                       reference funnel's allowed error at height h above the pad
+``reward_smoothness``  ``-smoothness_weight * |(a - a_prev) / a_max|^2``
+``reward_time``        ``-time_penalty``
+``reward_success``     on ``landed``: ``success_bonus + accuracy_bonus * exp(-err / scale)``
+``reward_crash``       ``-crash_penalty`` on ``crashed``, ``out_of_bounds``,
+                       ``battery_depleted``; ``-off_pad_penalty`` on ``landed_off_pad``
+=====================  ==========================================================================
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+REWARD_TERMS = ("progress", "tracking", "smoothness", "time", "success", "crash")
+FAILURE_OUTCOMES = ("crashed", "out_of_bounds", "battery_depleted")
+
+
+def reward_terms(
+    config,  # RewardConfig
+    previous_distance_m: float,
+    distance_m: float,
+    horizontal_error_m: float,
+    height_above_pad_m: float,
+    tag_visible: bool,
+    action_change_normalised: np.ndarray,
+    outcome: str | None,
+    touchdown_error_m: float | None,
+) -> dict[str, float]:
+    """Every term of the reward for one step, keyed ``reward_<term>``."""
+    allowed_error = max(0.2, 0.4 * max(height_above_pad_m, 0.0))
+    tracking = max(0.0, 1.0 - horizontal_error_m / allowed_error) if tag_visible else 0.0
+    success = 0.0
+    if outcome == "landed" and touchdown_error_m is not None:
+        success = config.success_bonus + config.accuracy_bonus * math.exp(
+            -touchdown_error_m / config.accuracy_scale_m
+        )
+    crash = 0.0
+    if outcome in FAILURE_OUTCOMES:
+        crash = -config.crash_penalty
+    elif outcome == "landed_off_pad":
+        crash = -config.off_pad_penalty
+    return {
+        "reward_progress": config.progress_weight * (previous_distance_m - distance_m),
+        "reward_tracking": config.tracking_weight * tracking,
+        "reward_smoothness": -config.smoothness_weight
+        * float(np.dot(action_change_normalised, action_change_normalised)),
+        "reward_time": -config.time_penalty,
+        "reward_success": success,
+        "reward_crash": crash,
+    }

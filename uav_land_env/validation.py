@@ -1,0 +1,85 @@
+"""Small checks used by every configuration dataclass.
+
+Each raises a ``ValueError`` (or ``TypeError``) that names the field, the offending value
+and what would be accepted, so that a typo in a scenario YAML is fixed in one try.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+
+def check_finite(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise if it is not a finite real number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def check_range(
+    name: str,
+    value: Any,
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+) -> float:
+    """Check that ``value`` is a finite number inside ``[low, high]`` (bounds optional)."""
+    value = check_finite(name, value)
+    too_low = low is not None and (value < low if low_inclusive else value <= low)
+    too_high = high is not None and (value > high if high_inclusive else value >= high)
+    if too_low or too_high:
+        lo = "-inf" if low is None else f"{low:g}"
+        hi = "inf" if high is None else f"{high:g}"
+        left = "[" if low_inclusive else "("
+        right = "]" if high_inclusive else ")"
+        raise ValueError(f"{name} must be in {left}{lo}, {hi}{right}, got {value:g}")
+    return value
+
+
+def check_positive(name: str, value: Any) -> float:
+    """Check that ``value`` is a finite number strictly greater than zero."""
+    return check_range(name, value, 0.0, None, low_inclusive=False)
+
+
+def check_non_negative(name: str, value: Any) -> float:
+    """Check that ``value`` is a finite number greater than or equal to zero."""
+    return check_range(name, value, 0.0, None)
+
+
+def check_int_range(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
+    """Check that ``value`` is an integer (not a bool) inside ``[low, high]``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value}")
+    return value
+
+
+def check_choice(name: str, value: Any, choices: Iterable[str]) -> str:
+    """Check that ``value`` is one of ``choices`` (strings)."""
+    choices = tuple(choices)
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
+    return value
+
+
+def check_vector(
+    name: str,
+    value: Any,
+    length: int,
+    low: float | None = None,
+    high: float | None = None,
+) -> tuple[float, ...]:
+    """Check that ``value`` is a sequence of ``length`` finite numbers, each in range."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise TypeError(f"{name} must be a list of {length} numbers, got {value!r}")
+    if len(value) != length:
+        raise ValueError(f"{name} must have {length} elements, got {len(value)}: {list(value)!r}")
+    return tuple(check_range(f"{name}[{i}]", v, low, high) for i, v in enumerate(value))
