@@ -52,6 +52,11 @@ _ACCEPTED_STATUSES = frozenset(
 """OSQP statuses whose iterate is used. ``solved inaccurate`` still meets 10x the tolerances
 (about 1e-3 here), far below what a velocity command needs; anything else falls back."""
 
+_POLISH_SUCCESS = 1
+"""OSQP's ``info.status_polish`` when polishing found the active set."""
+_REFINE_FACTOR = 0.01
+"""Tolerance factor of the re-solve after a failed polish (see :meth:`FovMpc._refine`)."""
+
 
 @dataclass(frozen=True)
 class MpcConfig:
@@ -381,6 +386,8 @@ class FovMpc:
         self._fill_vectors(x0, v_tag, u_prev, bound)
         self._solver.update(q=self._q, l=self._lower, u=self._upper)
         result = self._solver.solve(raise_error=False)
+        if cfg.polishing and result.info.status_polish != _POLISH_SUCCESS and result.info.status_val in _ACCEPTED_STATUSES:
+            result = self._refine()
         status = result.info.status
         plan = result.x[self._u_cols]
         accepted = result.info.status_val in _ACCEPTED_STATUSES and bool(np.isfinite(plan).all())
@@ -413,6 +420,22 @@ class FovMpc:
             max_slack_m=max_slack_m,
             solver_iterations=int(result.info.iter),
         )
+
+    def _refine(self) -> object:
+        """Continue ADMM from the current iterate at tighter tolerances, then polish again.
+
+        Polishing guesses the active set from the ADMM iterate; in about 1 % of cold,
+        random cases it fails, and the ADMM iterate alone is then only as good as the dual
+        tolerance, which ``eps_rel`` times the slack weight makes loose (0.1 at the defaults,
+        up to 0.07 m/s error on the first command). Tightening for these few solves keeps
+        the common case fast and every answer accurate.
+        """
+        cfg = self.config
+        self._solver.update_settings(eps_abs=cfg.eps_abs * _REFINE_FACTOR, eps_rel=cfg.eps_rel * _REFINE_FACTOR)
+        try:
+            return self._solver.solve(raise_error=False)
+        finally:
+            self._solver.update_settings(eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel)
 
     def _reseed_warm_start(self) -> None:
         if self._last_good_primal is None:

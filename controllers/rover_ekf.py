@@ -46,9 +46,14 @@ baseline must also exceed ``cog_min_displacement_gps_sigmas`` standard deviation
 difference of two fixes, and the variance used is the larger of ``cog_yaw_variance_rad2`` and
 the bearing variance of that baseline, ``2 sigma_gps^2 / d^2``. The chord of a turning rover
 points along its heading half-way through the turn, so half of the IMU-integrated turn since
-the anchor is added; a rover that odometry reports stopped has no course, and one that
-reverses drives against its heading (``+ pi``). Setting ``cog_min_displacement_gps_sigmas =
-0`` and ``cog_variance_from_baseline = False`` restores the reference behaviour.
+the anchor is added. While odometry is fresh the baseline is the distance it says the rover
+drove since the anchor, so a parked rover gets no course at all and GPS noise does not
+inflate the weight; a reversing rover drives against its heading (``+ pi``). Without odometry
+the GPS displacement is the baseline, and a parked rover still passes the 3-sigma gate on
+about 1 % of fixes (raise ``cog_min_displacement_gps_sigmas`` to 4 for GPS-only use).
+Setting ``cog_min_displacement_gps_sigmas = 0`` and ``cog_variance_from_baseline = False``
+restores the reference behaviour, which with a 1.2 m GPS fuses a random heading at almost
+every fix.
 
 Defects of the reference fixed here: yaw innovations are wrapped to ``[-pi, pi)``; each
 measurement is fused exactly once (``step`` reads the ``*_new`` flags) instead of stale GPS

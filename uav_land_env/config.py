@@ -123,7 +123,7 @@ class TaskConfig:
     airborne_height_m: tuple[float, float] = (2.0, 6.0)
     airborne_offset_m: float = 3.0
     airborne_match_rover_velocity: bool = True
-    crash_impact_speed_mps: float = 1.5
+    crash_impact_speed_mps: float = 1.0
     crash_tilt_rad: float = 1.0
     landed_settle_time_s: float = 0.3
     landed_max_relative_speed_mps: float = 0.5

@@ -23,6 +23,7 @@ from uav_land_env.sim.simulation import Simulation
 #: Registered episode length: 2400 steps = 120 s at the default 20 Hz.
 DEFAULT_MAX_EPISODE_STEPS = 2400
 TAG_SOURCES = ("geometric",)
+ACTION_SCALES = ("physical", "normalized")
 OUTCOMES = ("landed", "crashed", "landed_off_pad", "out_of_bounds", "battery_depleted")
 
 
@@ -90,6 +91,8 @@ class MovingPadLandingEnv(gym.Env):
     ``overrides``: dotted keys into :class:`~uav_land_env.config.EnvConfig`.
     ``config``: a ready :class:`EnvConfig` instead of a scenario.
     ``render_mode``: ``"rgb_array"`` (chase camera) or ``"human"`` (PyBullet GUI).
+    ``action_scale``: ``"physical"`` (default, the contract above) or ``"normalized"``
+    (``Box(-1, 1)`` scaled by the physical bounds, what RL libraries prefer).
 
     ## Version History
     * v0: initial release.
@@ -105,6 +108,7 @@ class MovingPadLandingEnv(gym.Env):
         render_mode: str | None = None,
         overrides: Mapping[str, Any] | None = None,
         config: EnvConfig | None = None,
+        action_scale: str = "physical",
     ) -> None:
         if obs_mode not in OBS_MODES:
             raise ValueError(
@@ -118,6 +122,11 @@ class MovingPadLandingEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}"
+            )
+        if action_scale not in ACTION_SCALES:
+            raise ValueError(
+                f"action_scale must be 'physical' (m/s, rad/s) or 'normalized' ([-1, 1] times "
+                f"the bounds), got {action_scale!r}"
             )
         if config is not None and not isinstance(config, EnvConfig):
             raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
@@ -140,7 +149,11 @@ class MovingPadLandingEnv(gym.Env):
             [ap.max_horizontal_speed_mps, ap.max_horizontal_speed_mps, ap.max_up_speed_mps,
              ap.max_yaw_rate_radps], dtype=np.float32
         )  # fmt: skip
-        self.action_space = spaces.Box(-self._action_high, self._action_high, dtype=np.float32)
+        self.action_scale = action_scale
+        if action_scale == "physical":
+            self.action_space = spaces.Box(-self._action_high, self._action_high, dtype=np.float32)
+        else:
+            self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self._previous_action = np.zeros(4, dtype=np.float32)
         self._steps = 0
         self._outcome: str | None = None
@@ -205,8 +218,11 @@ class MovingPadLandingEnv(gym.Env):
                 f"the episode has ended ({self._outcome}); call reset() before step()"
             )
         action = self._validate_action(action)
-        clipped = np.clip(action, -self._action_high, self._action_high)
+        low, high = self.action_space.low, self.action_space.high
+        clipped = np.clip(action, low, high)
         n_clipped = int(np.count_nonzero(clipped != action))
+        if self.action_scale == "normalized":
+            clipped = clipped * self._action_high
         self._action_clipped_total += n_clipped
         cfg = self.config
         sim = self._sim

@@ -22,6 +22,7 @@ cp = pytest.importorskip("cvxpy", reason="the MPC cross-check needs cvxpy (pip i
 
 HFOV_RAD = 1.74
 VFOV_RAD = vertical_fov_rad(HFOV_RAD, 640, 480)
+TIGHT_CLARABEL = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "tol_ktratio": 1e-10}
 
 
 # -- an independent transcription of the QP ------------------------------------------------
@@ -57,7 +58,9 @@ class CvxpyMpc:
 
     def first_command(self, x0, v_tag, u_prev, bound) -> tuple[np.ndarray, np.ndarray]:
         self.x0.value, self.v_tag.value, self.u_prev.value, self.bound.value = x0, v_tag, u_prev, bound
-        self.problem.solve(solver=cp.CLARABEL)
+        # Clarabel's default 1e-8 relative gap is loose for objectives of 1e4-1e5 (errors of
+        # 2e-3 m/s were seen); SCS at 1e-9 and OSQP at 1e-9 agree with these settings.
+        self.problem.solve(solver=cp.CLARABEL, **TIGHT_CLARABEL)
         assert self.problem.status == cp.OPTIMAL
         return self.u.value[0].copy(), self.x.value.copy()
 

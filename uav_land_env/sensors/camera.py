@@ -22,6 +22,10 @@ spans ``u`` in ``[-0.5, W - 0.5]`` and its centre is ``cx = (W - 1) / 2``.  The 
 field of view spans the full image width, ``fx = (W / 2) / tan(hfov / 2)``, pixels are
 square (``fy = fx``) and there is no distortion.  A renderer given ``vfov_rad`` and the
 aspect ratio ``W / H`` therefore produces images that these intrinsics describe exactly.
+Checked with PyBullet (``computeProjectionMatrixFOV(degrees(vfov_rad), W / H, ...)`` and a
+view matrix with up = ``-y_cam``): the OpenGL/EGL renderer puts OpenCV-detected tag corners
+within 1 px of ``project_points`` with no mean offset; ``ER_TINY_RENDERER`` images sit
+about (+0.5, -0.5) px off, which a rendered detector on that renderer should correct.
 """
 
 from __future__ import annotations
@@ -108,11 +112,6 @@ class CameraConfig:
     def R_body_camera(self) -> np.ndarray:
         """Rotation mapping camera-frame vectors to body FLU (read-only 3x3)."""
         return R_BODY_CAMERA
-
-    @property
-    def mount_position_body_array_m(self) -> np.ndarray:
-        """``mount_position_body_m`` as a float64 array of shape (3,)."""
-        return np.array(self.mount_position_body_m)
 
     def intrinsics_matrix(self) -> np.ndarray:
         """The 3x3 OpenCV camera matrix ``K`` (a fresh array)."""

@@ -1,0 +1,258 @@
+"""MovingPadLanding-v0 against the Gymnasium and SB3 contracts."""
+
+import gc
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import uav_land_env  # noqa: F401  (registers the id)
+from uav_land_env.env import MovingPadLandingEnv
+from uav_land_env.reward import REWARD_TERMS
+
+OBS_MODES = ("state", "sensors")
+NORMALISATION_HINT = "recommend using a symmetric and normalized"
+
+
+def make(obs_mode="sensors", **kwargs):
+    return gym.make("MovingPadLanding-v0", obs_mode=obs_mode, **kwargs)
+
+
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+def test_gymnasium_check_env_without_warnings(obs_mode):
+    env = MovingPadLandingEnv(obs_mode=obs_mode, action_scale="normalized")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    env.close()
+    assert [str(w.message) for w in caught] == []
+
+
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+def test_physical_action_space_only_draws_the_normalisation_hint(obs_mode):
+    # The contract's action space is in m/s and rad/s; Gymnasium merely recommends [-1, 1].
+    env = MovingPadLandingEnv(obs_mode=obs_mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    env.close()
+    messages = [str(w.message) for w in caught]
+    assert len(messages) == 1 and NORMALISATION_HINT in messages[0]
+
+
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+def test_stable_baselines3_check_env(obs_mode):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = MovingPadLandingEnv(obs_mode=obs_mode, action_scale="normalized")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_checker.check_env(env, warn=True)
+    env.close()
+    assert [str(w.message) for w in caught] == []
+
+
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+def test_same_seed_same_episode_other_seed_differs(obs_mode):
+    envs = [make(obs_mode, scenario="random") for _ in range(3)]
+    observations = [[], [], []]
+    for env, seed, record in zip(envs, (7, 7, 8), observations, strict=True):
+        obs, _ = env.reset(seed=seed)
+        env.action_space.seed(123)
+        record.append(obs)
+        for _ in range(200):
+            obs, _, terminated, truncated, _ = env.step(env.action_space.sample() * 0.2)
+            record.append(obs)
+            if terminated or truncated:
+                break
+    for env in envs:
+        env.close()
+    assert len(observations[0]) == len(observations[1])
+    for a, b in zip(observations[0], observations[1], strict=True):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
+    differs = any(
+        not np.array_equal(a[key], b[key])
+        for a, b in zip(observations[0], observations[2], strict=False)
+        for key in a
+    )
+    assert differs
+
+
+def test_reset_in_place_replays_the_episode():
+    env = make("sensors", scenario="random")
+    runs = []
+    for _ in range(2):
+        obs, _ = env.reset(seed=3)
+        trace = [obs["drone_position_m"].copy()]
+        for _ in range(60):
+            obs, *_ = env.step(np.array([1.0, 0.5, 1.0, 0.2], np.float32))
+            trace.append(obs["drone_position_m"].copy())
+        runs.append(np.array(trace))
+    env.close()
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.mark.parametrize("obs_mode", OBS_MODES)
+def test_random_steps_stay_inside_the_observation_space(obs_mode):
+    env = make(obs_mode, scenario="random")
+    env.action_space.seed(0)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    outcomes = []
+    for _ in range(2000):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs), {k: v for k, v in obs.items()}
+        assert np.isfinite(reward)
+        if terminated or truncated:
+            outcomes.append(info.get("outcome"))
+            obs, _ = env.reset()
+    env.close()
+    assert outcomes  # random flight ends episodes (crashes, out of bounds)
+
+
+def test_reward_terms_sum_to_the_reward():
+    env = make("state", scenario="seed_straight", overrides={"task.start": "airborne"})
+    env.reset(seed=1)
+    env.action_space.seed(1)
+    for _ in range(300):
+        _, reward, terminated, truncated, info = env.step(env.action_space.sample() * 0.3)
+        terms = [info[f"reward_{name}"] for name in REWARD_TERMS]
+        assert reward == pytest.approx(sum(terms), abs=1e-9)
+        if terminated or truncated:
+            env.reset()
+    env.close()
+
+
+def test_outcome_and_success_only_on_termination():
+    env = make("state")
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.zeros(4, np.float32))
+    assert not terminated and "outcome" not in info
+    assert info["mode"] == "DISARMED"
+    env.close()
+
+
+def test_ground_start_arms_after_streaming_and_takes_off():
+    env = make("sensors")
+    obs, _ = env.reset(seed=0)
+    assert obs["autopilot_armed"][0] == 0.0
+    # Setpoints at t = 0, 0.05, ..., 0.45 s: 0.45 s of stream, not yet the 0.5 s needed.
+    for _ in range(10):
+        obs, *_ = env.step(np.array([0.0, 0.0, 1.0, 0.0], np.float32))
+    assert obs["autopilot_armed"][0] == 0.0
+    obs, *_ = env.step(np.array([0.0, 0.0, 1.0, 0.0], np.float32))
+    assert obs["autopilot_armed"][0] == 1.0
+    assert obs["autopilot_mode"].tolist() == [0.0, 1.0, 0.0, 0.0, 0.0]  # OFFBOARD
+    for _ in range(40):
+        obs, *_ = env.step(np.array([0.0, 0.0, 1.0, 0.0], np.float32))
+    assert obs["drone_position_m"][2] > 1.2
+    env.close()
+
+
+def test_action_clipping_is_counted():
+    env = make("state", overrides={"task.start": "airborne"})
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([50.0, 0.0, -9.0, 0.0], np.float32))
+    assert info["action_clipped"] == 2 and info["action_clipped_total"] == 2
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "action, match",
+    [
+        (np.array([np.nan, 0, 0, 0]), "finite"),
+        (np.array([np.inf, 0, 0, 0]), "finite"),
+        (np.zeros(3), r"shape \(4,\)"),
+        (np.zeros((2, 4)), r"shape \(4,\)"),
+        ("fast", "4 numbers"),
+    ],
+)
+def test_bad_actions_raise_clear_errors(action, match):
+    env = make("state")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"obs_mode": "pixels"}, "obs_mode"),
+        ({"tag_source": "lidar"}, "tag_source"),
+        ({"render_mode": "ascii"}, "render_mode"),
+        ({"action_scale": "percent"}, "action_scale"),
+    ],
+)
+def test_bad_constructor_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        MovingPadLandingEnv(**kwargs)
+
+
+def test_many_envs_in_one_process_do_not_interfere():
+    solo = make("state", scenario="circle")
+    solo.reset(seed=5)
+    a = [solo.step(np.array([0.0, 0.0, 1.0, 0.0], np.float32))[0] for _ in range(40)]
+    solo.close()
+    crowd = [make("state", scenario=s) for s in ("circle", "figure8", "random")]
+    for env, seed in zip(crowd, (5, 6, 7), strict=True):
+        env.reset(seed=seed)
+    b = []
+    for _ in range(40):
+        for index, env in enumerate(crowd):
+            obs = env.step(np.array([0.0, 0.0, 1.0, 0.0], np.float32) / (index + 1))[0]
+            if index == 0:
+                b.append(obs)
+    for env in crowd:
+        env.close()
+    for obs_a, obs_b in zip(a, b, strict=True):
+        np.testing.assert_array_equal(obs_a["drone_position_m"], obs_b["drone_position_m"])
+
+
+def test_close_releases_the_physics_client():
+    env = MovingPadLandingEnv()
+    client = env._sim.world.client_id
+    assert p.getConnectionInfo(client)["isConnected"] == 1
+    env.close()
+    env.close()  # idempotent
+    assert p.getConnectionInfo(client)["isConnected"] == 0
+    with pytest.raises(RuntimeError, match="closed"):
+        env.step(np.zeros(4))
+    gc.collect()
+
+
+def test_step_after_termination_needs_reset():
+    env = MovingPadLandingEnv(
+        overrides={"task.start": "airborne", "task.max_altitude_m": 6.5,
+                   "task.airborne_height_m": [6.0, 6.0]}
+    )
+    env.reset(seed=0)
+    for _ in range(100):
+        _, _, terminated, _, info = env.step(np.array([0.0, 0.0, 3.0, 0.0], np.float32))
+        if terminated:
+            break
+    assert info["outcome"] == "out_of_bounds"
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(4))
+    env.close()
+
+
+def test_rgb_array_render_gives_a_chase_frame():
+    env = make("state", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    env.close()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5.0  # not a blank image
+
+
+def test_public_calibration_is_exposed():
+    env = make("sensors")
+    config = env.unwrapped.config
+    assert config.camera.hfov_rad == pytest.approx(1.74)
+    assert config.bundle.tag_ids == (23, 11, 19)
+    assert env.spec.max_episode_steps == 2400
+    env.close()
