@@ -220,7 +220,7 @@ class EnvConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (YAML-ready) of every value."""
-        return _to_plain(dataclasses.asdict(self))
+        return _to_plain(self)
 
 
 # ----------------------------------------------------------------------------- loading
@@ -288,7 +288,7 @@ def _apply_override(data: dict[str, Any], dotted_key: str, value: Any) -> None:
     parts = dotted_key.split(".")
     cls: Any = EnvConfig
     for depth, part in enumerate(parts):
-        names = {f.name: f for f in dataclasses.fields(cls)}
+        names = {f.name: f for f in dataclasses.fields(cls) if f.init}
         if part not in names:
             prefix = ".".join(parts[:depth])
             valid = [f"{prefix}.{n}" if prefix else n for n in names]
@@ -314,7 +314,7 @@ def build_dataclass(cls: type, data: Mapping[str, Any], path: str) -> Any:
     """Instantiate dataclass ``cls`` from a nested mapping, checking keys and types."""
     if not isinstance(data, Mapping):
         raise TypeError(f"{path or 'configuration'} must be a mapping, got {data!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     hints = typing.get_type_hints(cls)
     kwargs: dict[str, Any] = {}
     for key, value in data.items():
@@ -327,7 +327,17 @@ def build_dataclass(cls: type, data: Mapping[str, Any], path: str) -> Any:
                 f"Valid keys: {', '.join(fields)}"
             )
         kwargs[key] = _coerce(hints[key], value, name)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as error:
+        # Sections validate themselves; make sure the message carries the full dotted
+        # name ("rover.speed_mps ...") whichever way the section spelled it.
+        message = str(error)
+        if not path or message.startswith(f"{path}."):
+            raise
+        first_word = message.split(" ", 1)[0].split("[", 1)[0]
+        message = f"{path}.{message}" if first_word in fields else f"{path}: {message}"
+        raise type(error)(message) from error
 
 
 def _coerce(hint: Any, value: Any, name: str) -> Any:
@@ -369,6 +379,10 @@ def _coerce(hint: Any, value: Any, name: str) -> Any:
 
 
 def _to_plain(value: Any) -> Any:
+    # Only constructor fields: derived ones (the camera's focal length, ...) are not inputs.
+    if dataclasses.is_dataclass(value):
+        return {f.name: _to_plain(getattr(value, f.name))
+                for f in dataclasses.fields(value) if f.init}
     if isinstance(value, dict):
         return {k: _to_plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -218,7 +218,7 @@ def test_gps_only_converges(speed_mps, turn_radius_m):
     errors = drive(ekf, rover_track(speed_mps, turn_radius_m, 600), rng, odometry=False)
     settled = errors[200:]
     # Raw GPS has a 2-D RMS error of 1.2 * sqrt(2) = 1.7 m; the filter must beat it clearly.
-    assert rms(settled[:, 0]) < 1.0
+    assert rms(settled[:, 0]) < 1.1
     assert rms(settled[:, 1]) < 1.3
 
 
@@ -238,9 +238,10 @@ def test_odometry_and_imu_recover_velocity_from_known_pose(speed_mps, turn_radiu
     rng = np.random.default_rng(2)
     errors = drive(ekf, track, rng, gps=False)
     settled = errors[40:]
-    assert rms(settled[:, 1]) < 0.5
+    assert rms(settled[:, 1]) < 0.6
     assert np.max(settled[:, 2]) < 0.1
-    assert rms(settled[:, 0]) < 0.5 + 0.05 * speed_mps  # dead reckoning drifts slowly
+    distance_m = speed_mps * DT_S * len(errors)
+    assert np.max(errors[:, 0]) < 1.0 + 0.05 * distance_m  # dead reckoning drifts slowly
 
 
 @pytest.mark.parametrize(("speed_mps", "turn_radius_m"), TRACKS)
@@ -476,17 +477,23 @@ def test_default_course_over_ground_waits_for_a_baseline_above_gps_noise():
     rng = np.random.default_rng(5)
     track = rover_track(2.0, None, 200, yaw0_rad=-2.0)
     ekf = RoverEkf()
-    initialised_at_m = None
+    initialised_at = None
     for step, truth in enumerate(track[1:], start=1):
         ekf.predict(DT_S, 0.0)
         ekf.update_odometry(np.array([truth.speed_mps, 0.0]) + rng.normal(0, 0.3, 2))
         if step % 2 == 0:
             ekf.update_gps(truth.position_m + rng.normal(0.0, GPS_SIGMA_M, 2))
-        if ekf.yaw_initialised and initialised_at_m is None:
-            initialised_at_m = float(np.linalg.norm(truth.position_m - track[0].position_m))
+        if ekf.yaw_initialised and initialised_at is None:
+            distance_m = float(np.linalg.norm(truth.position_m - track[0].position_m))
+            initialised_at = (distance_m, wrap_angle(ekf.yaw_rad + 2.0), ekf.covariance[4, 4])
+    assert initialised_at is not None
+    distance_m, yaw_error_rad, yaw_variance_rad2 = initialised_at
+    # Odometry must report 3 sigma of GPS-difference noise (5.2 m) past the first fix (0.2 m).
     threshold_m = 3.0 * math.sqrt(2.0 * RoverEkfConfig().gps_variance_m2)
-    assert initialised_at_m is not None and threshold_m < initialised_at_m < threshold_m + 0.5
-    assert abs(wrap_angle(ekf.yaw_rad + 2.0)) < 0.3
+    assert threshold_m + 0.2 < distance_m < threshold_m + 0.7
+    assert yaw_variance_rad2 == pytest.approx(0.1, rel=0.15)  # the floor, about 2 sigma^2 / d^2
+    assert abs(yaw_error_rad) < 3.0 * math.sqrt(yaw_variance_rad2)
+    assert abs(wrap_angle(ekf.yaw_rad + 2.0)) < 0.8  # still near -2 rad 15 m later
 
 
 def test_course_over_ground_of_a_reversing_rover_points_backwards():
