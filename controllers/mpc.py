@@ -15,11 +15,14 @@ with ``Q = q I``, ``R = r I``, ``R_diff = r_d I`` and ``b`` the per-world-axis c
 bound from :func:`camera_footprint_bound_m`. The L1 slack keeps the QP feasible when the tag
 already sits outside the bound (or the rover outruns ``v_max``) while pulling it back in.
 
-QP layout (sparse, not condensed): the decision vector is ``z = [u(0..N-1), x(1..N), s(1..N)]``,
-each block stored step-major as ``(N, 2)`` (index ``2 k + axis``). The dynamics are equality
-rows, so ``P`` and ``A`` are banded and OSQP's sparse LDL' factorisation stays cheap. ``P`` and
-``A`` are built once; :meth:`FovMpc.solve` only rewrites the vectors ``q`` (depends on
-``v_tag`` and ``u[-1]``), ``l``/``u`` (depend on ``x[0]``, ``v_tag`` and ``b``), then solves
+QP layout (condensed): the states are eliminated, ``x[k+1] = x[0] - (k+1) dt v_tag +
+dt sum_{j<=k} u[j]``, and the decision vector is ``z = [u(0..N-1), s(1..N)]``, each block
+stored step-major as ``(N, 2)`` (index ``2 k + axis``). Against the sparse form with the
+states as variables and the dynamics as equality rows, this halves the warm-started ADMM
+iterations on a tracking run (a change of ``x[0]`` no longer has to travel down a chain of
+equality rows), which outweighs its denser factor at N = 20. ``P`` and ``A`` are built once;
+:meth:`FovMpc.solve` only rewrites the vectors ``q`` (depends on ``x[0]``, ``v_tag`` and
+``u[-1]``) and ``l``/``u`` (depend on ``x[0]``, ``v_tag`` and ``b``), then solves
 warm-started from the previous solution.
 
 The hard input bound is also enforced on the output by clipping: ADMM meets constraints only
@@ -95,7 +98,9 @@ class MpcConfig:
     polishing: bool = True
     """Run OSQP's solution polishing (active-set refinement) after ADMM."""
     check_termination_every: int = 5
-    """OSQP checks convergence every this many iterations (warm starts converge in few)."""
+    """OSQP checks convergence every this many iterations (warm starts converge in about 10)."""
+    polish_refine_iterations: int = 1
+    """Iterative-refinement steps of the polished solution; 1 already reaches ~1e-8 m/s."""
 
     def __post_init__(self) -> None:
         check_int_range("horizon_steps", self.horizon_steps, 1, 10_000)
@@ -113,6 +118,7 @@ class MpcConfig:
         if not isinstance(self.polishing, bool):
             raise TypeError(f"polishing must be a bool, got {self.polishing!r}")
         check_int_range("check_termination_every", self.check_termination_every, 1, None)
+        check_int_range("polish_refine_iterations", self.polish_refine_iterations, 0, 100)
 
     def osqp_settings(self) -> dict[str, object]:
         """Keyword settings for ``osqp.OSQP.setup``."""
@@ -124,6 +130,7 @@ class MpcConfig:
             "max_iter": self.max_iter,
             "polishing": self.polishing,
             "check_termination": self.check_termination_every,
+            "polish_refine_iter": self.polish_refine_iterations,
         }
 
 
@@ -275,63 +282,87 @@ class FovMpc:
     def _build(self) -> None:
         cfg = self.config
         n, dt = cfg.horizon_steps, cfg.dt_s
-        block = n * AXES  # size of each of the u, x, s blocks and of each row block
+        block = n * AXES  # size of the u and s blocks and of each row block
         self._u_cols = slice(0, block)
-        self._x_cols = slice(block, 2 * block)
-        self._s_cols = slice(2 * block, 3 * block)
-        self._dynamics_rows = slice(0, block)
-        self._input_rows = slice(block, 2 * block)
-        self._soft_upper_rows = slice(2 * block, 3 * block)  # x - s <= b
-        self._soft_lower_rows = slice(3 * block, 4 * block)  # x + s >= -b
-        self._slack_rows = slice(4 * block, 5 * block)  # s >= 0
+        self._s_cols = slice(block, 2 * block)
+        self._input_rows = slice(0, block)  # -v_max <= u <= v_max
+        self._soft_upper_rows = slice(block, 2 * block)  # x - s <= b
+        self._soft_lower_rows = slice(2 * block, 3 * block)  # x + s >= -b
+        self._slack_rows = slice(3 * block, 4 * block)  # s >= 0
 
-        eye_axes = sparse.identity(AXES, format="csc")
+        eye_axes = np.eye(AXES)
         eye_block = sparse.identity(block, format="csc")
-        # sum_k (u_k - u_{k-1})^2 with u_{-1} fixed: D'D, D the first-difference matrix.
-        first_difference = sparse.eye(n, format="csc") - sparse.eye(n, k=-1, format="csc")
-        rate_hessian = sparse.kron(first_difference.T @ first_difference, eye_axes)
-        input_hessian = cfg.effort_weight * eye_block + cfg.rate_weight * rate_hessian
-        # OSQP minimises 1/2 z'Pz + q'z, hence the factor 2.
-        hessian = 2.0 * sparse.block_diag(
-            [input_hessian, cfg.position_weight * eye_block, sparse.csc_matrix((block, block))],
-            format="csc",
-        )
-        # x[k+1] - x[k] - dt u[k] = -dt v_tag (+ x[0] on the first step).
-        shift = sparse.kron(sparse.eye(n, k=-1), eye_axes)
-        dynamics = sparse.hstack([-dt * eye_block, eye_block - shift, sparse.csc_matrix((block, block))])
         zeros = sparse.csc_matrix((block, block))
-        # The soft-box and slack rows are scaled by W / 3: their multipliers are bounded by
-        # W = 1000, two orders above the others, and ADMM converged about 5x slower (p99
-        # iterations) unscaled; OSQP's own Ruiz equilibration does not see the dual scale.
-        soft = self._soft_row_scale = cfg.slack_weight / 3.0
+        # Condensed prediction: x[k+1] = c[k] + dt sum_{j<=k} u[j], with the free response
+        # c[k] = x0 - (k+1) dt v_tag; "cumulative" is that running sum as a matrix.
+        cumulative = np.kron(np.tril(np.ones((n, n))), eye_axes)
+        # sum_k (u_k - u_{k-1})^2 with u_{-1} fixed: D'D, D the first-difference matrix.
+        first_difference = np.eye(n) - np.eye(n, k=-1)
+        rate_hessian = np.kron(first_difference.T @ first_difference, eye_axes)
+        input_hessian = (
+            cfg.position_weight * dt * dt * cumulative.T @ cumulative
+            + cfg.effort_weight * np.eye(block)
+            + cfg.rate_weight * rate_hessian
+        )
+        # OSQP minimises 1/2 z'Pz + q'z, hence the factors 2.
+        hessian = sparse.block_diag([sparse.csc_matrix(2.0 * input_hessian), zeros], format="csc")
+        # The free response c[k] = x0 - (k+1) dt v_tag, stacked, as a matrix of [x0, v_tag].
+        steps = np.arange(1, n + 1, dtype=float)[:, None]
+        free_response = np.hstack([np.kron(np.ones((n, 1)), eye_axes), np.kron(-dt * steps, eye_axes)])
+
+        # The soft-box and slack rows are scaled by W / 30: their multipliers are bounded by
+        # W = 1000, far above the others, and unscaled ADMM needed about 5x more iterations
+        # (p99); OSQP's Ruiz equilibration balances the matrix, not the multipliers.
+        soft = self._soft_row_scale = cfg.slack_weight / 30.0
+        soft_prediction = sparse.csc_matrix(soft * dt * cumulative)
         soft_eye = soft * eye_block
         constraints = sparse.vstack(
             [
-                dynamics,
-                sparse.hstack([eye_block, zeros, zeros]),
-                sparse.hstack([zeros, soft_eye, -soft_eye]),
-                sparse.hstack([zeros, soft_eye, soft_eye]),
-                sparse.hstack([zeros, zeros, soft_eye]),
+                sparse.hstack([eye_block, zeros]),
+                sparse.hstack([soft_prediction, -soft_eye]),
+                sparse.hstack([soft_prediction, soft_eye]),
+                sparse.hstack([zeros, soft_eye]),
             ],
             format="csc",
         )
 
-        self._q = np.zeros(3 * block)
+        # q, l and u are affine in the step data d = [x0, v_tag, u_prev, b] (8 numbers); these
+        # matrices give the entries that change, so a step costs three small mat-vecs.
+        data_width = 4 * AXES
+        x0_v_cols, u_prev_cols, bound_cols = slice(0, 2 * AXES), slice(2 * AXES, 3 * AXES), slice(3 * AXES, 4 * AXES)
+        # q_u = 2 dt Q cumulative' c - 2 R v_tag - 2 R_diff u_prev e_0
+        self._data_to_q = np.zeros((block, data_width))
+        self._data_to_q[:, x0_v_cols] = 2.0 * cfg.position_weight * dt * cumulative.T @ free_response
+        self._data_to_q[:, AXES : 2 * AXES] -= 2.0 * cfg.effort_weight * np.kron(np.ones((n, 1)), eye_axes)
+        self._data_to_q[:AXES, u_prev_cols] = -2.0 * cfg.rate_weight * eye_axes
+        # soft (dt cumulative u - s) <= soft (b - c);  soft (dt cumulative u + s) >= -soft (b + c)
+        bound_rows = np.kron(np.ones((n, 1)), eye_axes)
+        self._data_to_soft_upper = np.zeros((block, data_width))
+        self._data_to_soft_upper[:, x0_v_cols] = -soft * free_response
+        self._data_to_soft_upper[:, bound_cols] = soft * bound_rows
+        self._data_to_soft_lower = np.zeros((block, data_width))
+        self._data_to_soft_lower[:, x0_v_cols] = -soft * free_response
+        self._data_to_soft_lower[:, bound_cols] = -soft * bound_rows
+        self._data = np.empty(data_width)
+        # Roll-out of the returned plan: x[1..N] = c + dt cumulative u.
+        self._data_to_free_response = np.zeros((block, data_width))
+        self._data_to_free_response[:, x0_v_cols] = free_response
+        self._prediction_map = dt * cumulative
+
+        self._q = np.zeros(2 * block)
         self._q[self._s_cols] = cfg.slack_weight
-        self._lower = np.empty(5 * block)
-        self._upper = np.empty(5 * block)
+        self._lower = np.empty(4 * block)
+        self._upper = np.empty(4 * block)
         self._lower[self._input_rows] = -cfg.max_speed_mps
         self._upper[self._input_rows] = cfg.max_speed_mps
         self._lower[self._soft_upper_rows] = -np.inf
         self._upper[self._soft_lower_rows] = np.inf
         self._lower[self._slack_rows] = 0.0
         self._upper[self._slack_rows] = np.inf
-        # Step-major (N, 2) views of the vector entries that change every solve.
-        self._q_input = self._q[self._u_cols].reshape(n, AXES)
-        self._lower_dynamics = self._lower[self._dynamics_rows].reshape(n, AXES)
-        self._upper_dynamics = self._upper[self._dynamics_rows].reshape(n, AXES)
-        self._upper_soft = self._upper[self._soft_upper_rows].reshape(n, AXES)
-        self._lower_soft = self._lower[self._soft_lower_rows].reshape(n, AXES)
+        # Views of the entries that change every step.
+        self._q_input = self._q[self._u_cols]
+        self._upper_soft = self._upper[self._soft_upper_rows]
+        self._lower_soft = self._lower[self._soft_lower_rows]
         # A neutral problem (x0 = v = u_prev = 0, b = 1) makes the setup data valid.
         self._fill_vectors(np.zeros(AXES), np.zeros(AXES), np.zeros(AXES), np.ones(AXES))
 
@@ -346,17 +377,17 @@ class FovMpc:
         )
         self._last_good_primal: np.ndarray | None = None
         self._last_good_dual: np.ndarray | None = None
+        self._plan_shape = (n, AXES)
+        self._path_shape = (n + 1, AXES)
+        self._max_speed = cfg.max_speed_mps
 
     def _fill_vectors(self, x0: np.ndarray, v_tag: np.ndarray, u_prev: np.ndarray, bound: np.ndarray) -> None:
-        cfg = self.config
-        self._q_input[:] = (-2.0 * cfg.effort_weight) * v_tag
-        self._q_input[0] -= (2.0 * cfg.rate_weight) * u_prev
-        self._lower_dynamics[:] = -cfg.dt_s * v_tag
-        self._lower_dynamics[0] += x0
-        self._upper_dynamics[:] = self._lower_dynamics
-        np.multiply(bound, self._soft_row_scale, out=self._upper_soft[0])
-        self._upper_soft[1:] = self._upper_soft[0]
-        np.negative(self._upper_soft, out=self._lower_soft)
+        """Write the step's data into ``q``, ``l``, ``u`` in place (no allocation)."""
+        data = self._data
+        data[0:2], data[2:4], data[4:6], data[6:8] = x0, v_tag, u_prev, bound
+        np.dot(self._data_to_q, data, out=self._q_input)
+        np.dot(self._data_to_soft_upper, data, out=self._upper_soft)
+        np.dot(self._data_to_soft_lower, data, out=self._lower_soft)
 
     # -- per step -----------------------------------------------------------------------
     def solve(
@@ -382,32 +413,36 @@ class FovMpc:
         if not (bound[0] > 0.0 and bound[1] > 0.0):
             raise ValueError(f"footprint_bound_m must be > 0 on both axes, got {bound.tolist()}")
 
-        cfg = self.config
         self._fill_vectors(x0, v_tag, u_prev, bound)
         self._solver.update(q=self._q, l=self._lower, u=self._upper)
         result = self._solver.solve(raise_error=False)
-        if cfg.polishing and result.info.status_polish != _POLISH_SUCCESS and result.info.status_val in _ACCEPTED_STATUSES:
+        info = result.info
+        solved = info.status_val in _ACCEPTED_STATUSES
+        if solved and self.config.polishing and info.status_polish != _POLISH_SUCCESS:
             result = self._refine()
-        status = result.info.status
-        plan = result.x[self._u_cols]
-        accepted = result.info.status_val in _ACCEPTED_STATUSES and bool(np.isfinite(plan).all())
-        if accepted:
-            self._last_good_primal = result.x.copy()
-            self._last_good_dual = result.y.copy()
-            plan = np.clip(plan.reshape(cfg.horizon_steps, AXES), -cfg.max_speed_mps, cfg.max_speed_mps)
+            info = result.info
+            solved = info.status_val in _ACCEPTED_STATUSES
+        # result.x is a fresh copy per solve: keeping it for a later re-seed costs nothing.
+        plan = result.x[self._u_cols].reshape(self._plan_shape)
+        if solved and np.isfinite(plan).all():
+            status, used_fallback = info.status, False
+            self._last_good_primal, self._last_good_dual = result.x, result.y
+            plan = np.minimum(np.maximum(plan, -self._max_speed), self._max_speed)
         else:
-            if result.info.status_val in _ACCEPTED_STATUSES:
-                status = "non-finite solution"
+            status = info.status if not solved else "non-finite solution"
+            used_fallback = True
             self.fallback_count += 1
             self._reseed_warm_start()
-            plan = np.empty((cfg.horizon_steps, AXES))
-            plan[:] = np.clip(u_prev, -cfg.max_speed_mps, cfg.max_speed_mps)
+            plan = np.empty(self._plan_shape)
+            plan[:] = np.minimum(np.maximum(u_prev, -self._max_speed), self._max_speed)
 
-        predicted = np.empty((cfg.horizon_steps + 1, AXES))
+        # The prediction is the roll-out of the returned (clipped) plan through the model.
+        predicted = np.empty(self._path_shape)
         predicted[0] = x0
-        np.cumsum((plan - v_tag) * cfg.dt_s, axis=0, out=predicted[1:])
-        predicted[1:] += x0
-        max_slack_m = max(0.0, float((np.abs(predicted[1:]) - bound).max()))
+        future = predicted[1:].reshape(-1)
+        np.dot(self._data_to_free_response, self._data, out=future)
+        future += self._prediction_map @ plan.reshape(-1)
+        max_slack_m = float((np.abs(predicted[1:]) - bound).max())
         plan.flags.writeable = False
         predicted.flags.writeable = False
         return MpcSolution(
@@ -416,9 +451,9 @@ class FovMpc:
             predicted_relative_positions_m=predicted,
             status=status,
             solve_time_s=time.perf_counter() - start,
-            used_fallback=not accepted,
-            max_slack_m=max_slack_m,
-            solver_iterations=int(result.info.iter),
+            used_fallback=used_fallback,
+            max_slack_m=max_slack_m if max_slack_m > 0.0 else 0.0,
+            solver_iterations=int(info.iter),
         )
 
     def _refine(self) -> object:

@@ -26,11 +26,22 @@ Optional process model
 ``process_model="white_noise_acceleration"`` replaces the reference's ``Q`` by the
 continuous white-noise-acceleration model, per axis
 ``q [[dt^3/3, dt^2/2], [dt^2/2, dt]]`` with ``q = acceleration_psd_m2ps3``. The reference's
-``Q`` puts most of its noise on the position, independently of the velocity: the filter
-explains motion as position jumps and learns the velocity slowly. A rover's uncertainty is in
-its acceleration, which is what this model states, so its velocity estimate follows speed
-changes with a lag set by one physical number. The reference variant stays the default
-because the rest of the reference controller (EMA, lookahead gains) was tuned with it.
+``Q`` puts most of its noise on the position, independently of the velocity, and almost none
+on the velocity: the filter explains a turn or a speed change as position jumps and learns
+the new velocity slowly. A rover's uncertainty is in its acceleration, which is what this
+model states with one physical number. Measured at 20 Hz with ``R``-sized noise (0.63 m),
+RMS error of the Kalman velocity after settling, reference vs ``q = 1``:
+
+* constant velocity, any speed: 0.12 vs 0.51 m/s;
+* 2 m/s on a 10 m circle: 1.1 vs 0.55 m/s;
+* 8 m/s on a 20 m circle: 6.5 vs 1.6 m/s;
+* 4 m/s, stopping and starting every 5 s: 1.9 vs 1.2 m/s.
+
+Neither dominates: the reference model is the quieter one on the seed scenario (straight at
+0.5 m/s; its smoothed velocity stays within 0.15 m/s of the truth 99 % of the time, against
+20 % for ``q = 1``, which would make a parked rover look moving to the yaw logic), the
+white-noise-acceleration model the one that follows turning or accelerating rovers. The
+reference variant is therefore the default, and the other one is a configuration switch.
 
 The rover EKF (:mod:`controllers.rover_ekf`) can also take these vision fixes through
 ``update_vision``; it fuses them with GPS and wheel odometry and is the estimator to use when

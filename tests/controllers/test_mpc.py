@@ -181,8 +181,8 @@ def test_iteration_cap_falls_back_to_previous_command() -> None:
 @pytest.mark.parametrize(
     ("status_val", "status", "solution"),
     [
-        (3, "primal infeasible", np.zeros(120)),
-        (1, "solved", np.full(120, np.nan)),
+        (3, "primal infeasible", np.zeros(80)),
+        (1, "solved", np.full(80, np.nan)),
     ],
 )
 def test_rejected_solver_result_falls_back_and_recovers(monkeypatch, status_val, status, solution) -> None:
@@ -190,7 +190,7 @@ def test_rejected_solver_result_falls_back_and_recovers(monkeypatch, status_val,
     args = (np.array([0.5, 0.2]), np.array([1.0, 0.0]), np.array([0.8, 0.1]), np.ones(2))
     good = mpc.solve(*args)
     real_solve = mpc._solver.solve
-    fake = SimpleNamespace(x=solution, y=np.zeros(200), info=SimpleNamespace(status=status, status_val=status_val, iter=7))
+    fake = SimpleNamespace(x=solution, y=np.zeros(160), info=SimpleNamespace(status=status, status_val=status_val, status_polish=1, iter=7))
     monkeypatch.setattr(mpc._solver, "solve", lambda raise_error=False: fake)
     step = mpc.solve(*args)
     assert step.used_fallback and mpc.fallback_count == 1
@@ -264,17 +264,22 @@ def test_footprint_box_is_the_largest_inscribed(yaw_rad: float) -> None:
     forward, left = height * math.tan(VFOV_RAD / 2), height * math.tan(HFOV_RAD / 2)
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
 
-    def inside(bx: float, by: float) -> bool:
-        corners = np.array([[bx, by], [bx, -by], [-bx, by], [-bx, -by]])
-        along_forward = corners @ [c, s]
-        along_left = corners @ [-s, c]
-        return bool(np.all(np.abs(along_forward) <= forward + 1e-9) and np.all(np.abs(along_left) <= left + 1e-9))
+    def inside(bx, by):
+        """Whether the boxes with half extents (bx, by) (arrays) fit in the footprint."""
+        # The extreme corners along each body axis decide: |bx c| + |by s| etc.
+        along_forward = np.abs(bx * c) + np.abs(by * s)
+        along_left = np.abs(bx * s) + np.abs(by * c)
+        return (along_forward <= forward + 1e-9) & (along_left <= left + 1e-9)
 
-    assert inside(*box)
+    corners = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]]) * box
+    assert np.all(np.abs(corners @ [c, s]) <= forward + 1e-9)
+    assert np.all(np.abs(corners @ [-s, c]) <= left + 1e-9)
     # Brute force: no inscribed box on a fine grid has a larger area.
-    grid = np.linspace(0.0, max(forward, left), 400)
-    best = max(bx * by for bx in grid for by in grid[: 1 + np.searchsorted(grid, left + forward)] if inside(bx, by))
+    grid = np.linspace(0.0, max(forward, left), 600)
+    bx, by = np.meshgrid(grid, grid)
+    best = (bx * by)[inside(bx, by)].max()
     assert box[0] * box[1] >= best - 1e-9
+    assert box[0] * box[1] <= best * 1.02  # and the grid gets close to it
 
 
 def test_footprint_floor_and_monotonic_in_height() -> None:

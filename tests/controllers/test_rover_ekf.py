@@ -128,9 +128,7 @@ def sensor_observation(**overrides: float | list[float]) -> dict[str, np.ndarray
 # ---------------------------------------------------------------- configuration, inputs
 def test_defaults_reproduce_reference_noise_model():
     config = RoverEkfConfig()
-    np.testing.assert_allclose(
-        np.diag(config.process_noise(0.05)), [0.05, 0.05, 0.2, 0.2, 0.05]
-    )
+    np.testing.assert_allclose(np.diag(config.process_noise(0.05)), [0.05, 0.05, 0.2, 0.2, 0.05])
     np.testing.assert_allclose(np.diag(config.process_noise(0.1)), [0.1, 0.1, 0.4, 0.4, 0.1])
     np.testing.assert_allclose(np.diag(config.initial_covariance()), [10, 10, 1, 1, 0.5])
     ekf = RoverEkf(config)
@@ -220,6 +218,17 @@ def test_gps_only_converges(speed_mps, turn_radius_m):
     # Raw GPS has a 2-D RMS error of 1.2 * sqrt(2) = 1.7 m; the filter must beat it clearly.
     assert rms(settled[:, 0]) < 1.1
     assert rms(settled[:, 1]) < 1.3
+
+
+def test_turning_prediction_tracks_a_circle_the_reference_model_lags():
+    track = rover_track(8.0, 20.0, 600)
+    velocity_rms = {}
+    for coordinated_turn in (True, False):
+        ekf = RoverEkf(RoverEkfConfig(coordinated_turn=coordinated_turn))
+        errors = drive(ekf, track, np.random.default_rng(6), odometry=False)
+        velocity_rms[coordinated_turn] = rms(errors[200:, 1])
+    assert velocity_rms[True] < 1.3
+    assert velocity_rms[False] > 2.0  # constant velocity while the yaw turns: it lags
 
 
 @pytest.mark.parametrize(("speed_mps", "turn_radius_m"), TRACKS)
@@ -313,14 +322,22 @@ def _monte_carlo(config, initial_covariance, runs, steps, vision_every, rng, odo
 
 
 def _assert_nees_consistent(errors, covariances, states):
+    """Average NEES over independent runs within the chi-square 95 % band.
+
+    ``runs * mean_k`` is chi-square with ``runs * n`` degrees of freedom at each step ``k``.
+    Consecutive steps are strongly correlated, so the share of steps inside the band
+    scatters widely around 95 %; the test asks for 75 %, and for the average over all steps
+    (which scatters less than any single step) to lie inside the band too.
+    """
     runs = errors.shape[0]
     e = errors[..., states]
     p = covariances[..., states, :][..., states]
     nees = np.einsum("rki,rki->rk", e, np.linalg.solve(p, e[..., None])[..., 0])
-    average = nees.mean(axis=0)  # over independent runs: runs * average ~ chi2(runs * n)
+    average = nees.mean(axis=0)
     low, high = stats.chi2.ppf([0.025, 0.975], runs * len(states)) / runs
     inside = np.mean((average > low) & (average < high))
-    assert inside >= 0.9, f"average NEES inside [{low:.2f}, {high:.2f}] on only {inside:.0%}"
+    assert low < average.mean() < high, f"mean NEES {average.mean():.2f} not in [{low}, {high}]"
+    assert inside >= 0.75, f"average NEES inside [{low:.2f}, {high:.2f}] on only {inside:.0%}"
 
 
 def _assert_nis_consistent(nis, sensor, dim):
@@ -522,7 +539,9 @@ def test_moving_odometry_waits_for_the_yaw():
 # ---------------------------------------------------------------- freshness via step()
 def test_stale_gps_is_not_fused():
     ekf = RoverEkf()
-    fresh = sensor_observation(rover_gps_position_m=[3.0, 4.0], rover_gps_age_s=0.0, rover_gps_new=1)
+    fresh = sensor_observation(
+        rover_gps_position_m=[3.0, 4.0], rover_gps_age_s=0.0, rover_gps_new=1
+    )
     ekf.step(fresh, DT_S)
     assert ekf.nis["gps"].count == 1
     position_variance = np.trace(ekf.covariance[:2, :2])

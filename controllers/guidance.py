@@ -1,0 +1,169 @@
+"""Guidance laws of the reference policy: chase, vision tracking, funnel descent, yaw.
+
+Every function is pure: it maps estimates to a velocity setpoint (ENU, m/s) or a yaw rate
+and returns the numbers it used, so that telemetry and tests can see them. The mission
+tree (:mod:`controllers.mission`) decides which law runs.
+
+Reference formulas (``SEED_NOTES.md``):
+
+* lookahead ``t_la = max(0, k_la (h - h_td))`` and aim point ``tag + v_s t_la``, the offset
+  clipped to ``0.7`` of the camera footprint radius;
+* allowed error ``eps_max = max(0.2, 0.4 h)``; descend at ``descent_rate_mps`` only while
+  ``|err| < eps_max``, otherwise hold height and re-centre (the gate really holds: one of
+  the reference versions descended unconditionally);
+* touchdown when ``h <= h_td + 0.1`` and ``|err| < 0.15`` m;
+* yaw rate ``clip(0.6 wrap(atan2(v) - yaw), +-0.4)`` when the rover moves faster than
+  0.15 m/s, otherwise look-at control.
+
+Heights here are the drone body's height above the pad surface, ``h``. The seed measured
+height above the ground with the pad at 0.36 m; ``touchdown_height_m`` is the body height
+above the pad at which the feet touch (the landing-gear length).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uav_land_env.frames import wrap_angle_fast
+from uav_land_env.validation import check_positive, check_range
+
+
+@dataclass(frozen=True)
+class GuidanceConfig:
+    """Parameters of the guidance laws (reference values where the seed had one)."""
+
+    target_altitude_m: float = 4.0
+    altitude_gain_per_s: float = 1.0
+    max_climb_mps: float = 2.0
+    max_sink_mps: float = 1.0
+    chase_gain_per_s: float = 0.6
+    chase_max_speed_mps: float = 11.0
+    chase_prediction_max_s: float = 2.0
+    descent_rate_mps: float = 0.3
+    touchdown_speed_mps: float = 0.3
+    touchdown_height_m: float = 0.2
+    touchdown_height_margin_m: float = 0.1
+    touchdown_max_error_m: float = 0.15
+    lookahead_gain: float = 0.5
+    lookahead_fov_fraction: float = 0.7
+    funnel_min_error_m: float = 0.2
+    funnel_slope: float = 0.4
+    yaw_gain: float = 0.6
+    yaw_rate_limit_radps: float = 0.4
+    yaw_moving_speed_mps: float = 0.15
+    home_landing_radius_m: float = 0.5
+    home_descent_mps: float = 0.7
+
+    def __post_init__(self) -> None:
+        check_range("guidance.target_altitude_m", self.target_altitude_m, 1.0, 25.0)
+        for name in ("altitude_gain_per_s", "max_climb_mps", "max_sink_mps", "chase_gain_per_s",
+                     "chase_max_speed_mps", "descent_rate_mps", "touchdown_speed_mps",
+                     "touchdown_height_m", "touchdown_max_error_m", "funnel_min_error_m",
+                     "yaw_gain", "home_landing_radius_m", "home_descent_mps"):
+            check_positive(f"guidance.{name}", getattr(self, name))
+        for name in ("chase_prediction_max_s", "touchdown_height_margin_m", "lookahead_gain",
+                     "funnel_slope", "yaw_rate_limit_radps", "yaw_moving_speed_mps"):
+            check_range(f"guidance.{name}", getattr(self, name), 0.0, 100.0)
+        check_range("guidance.lookahead_fov_fraction", self.lookahead_fov_fraction, 0.0, 1.0)
+
+
+def altitude_hold_mps(config: GuidanceConfig, altitude_m: float, target_m: float) -> float:
+    """Vertical velocity that brings the altitude to ``target_m`` (P law, limited)."""
+    vz = config.altitude_gain_per_s * (target_m - altitude_m)
+    return min(config.max_climb_mps, max(-config.max_sink_mps, vz))
+
+
+def chase_velocity_mps(
+    config: GuidanceConfig,
+    drone_xy_m: np.ndarray,
+    rover_xy_m: np.ndarray,
+    rover_velocity_mps: np.ndarray,
+) -> np.ndarray:
+    """GPS chase: fly toward the rover's predicted position with its velocity fed forward.
+
+    ``rover_xy_m`` is the EKF's position predicted ahead by the caller; the feed-forward
+    makes the drone match the rover's motion, the P term closes the gap.
+    """
+    command = rover_velocity_mps + config.chase_gain_per_s * (rover_xy_m - drone_xy_m)
+    speed = float(np.hypot(*command))
+    if speed > config.chase_max_speed_mps:
+        command = command * (config.chase_max_speed_mps / speed)
+    return command
+
+
+def allowed_error_m(config: GuidanceConfig, height_m: float) -> float:
+    """The funnel: horizontal error allowed for descending at height ``height_m``."""
+    return max(config.funnel_min_error_m, config.funnel_slope * max(height_m, 0.0))
+
+
+def aim_point_m(
+    config: GuidanceConfig,
+    tag_xy_m: np.ndarray,
+    tag_velocity_mps: np.ndarray,
+    height_m: float,
+    footprint_radius_m: float,
+) -> tuple[np.ndarray, float]:
+    """Lookahead aim point ``tag + v_s t_la`` (offset clipped to the FOV), and ``t_la``."""
+    lookahead_s = max(0.0, config.lookahead_gain * (height_m - config.touchdown_height_m))
+    offset = tag_velocity_mps * lookahead_s
+    limit = config.lookahead_fov_fraction * footprint_radius_m
+    norm = float(np.hypot(*offset))
+    if norm > limit > 0.0:
+        offset = offset * (limit / norm)
+    elif limit <= 0.0:
+        offset = offset * 0.0
+    return tag_xy_m + offset, lookahead_s
+
+
+def descent_velocity_mps(
+    config: GuidanceConfig, error_m: float, height_m: float
+) -> tuple[float, bool]:
+    """Funnel gate: ``(vz, inside)``; descend only while the error is inside the funnel."""
+    inside = error_m < allowed_error_m(config, height_m)
+    return (-config.descent_rate_mps if inside else 0.0), inside
+
+
+def touchdown_ready(config: GuidanceConfig, error_m: float, height_m: float) -> bool:
+    """The reference's touchdown criteria: low enough and centred enough."""
+    low = height_m <= config.touchdown_height_m + config.touchdown_height_margin_m
+    return low and error_m < config.touchdown_max_error_m
+
+
+def yaw_rate_radps(
+    config: GuidanceConfig,
+    drone_yaw_rad: float,
+    rover_velocity_mps: np.ndarray,
+    tag_yaw_rad: float | None,
+) -> float:
+    """Align the nose with the rover's velocity; look at the pad's heading when it stops.
+
+    A stationary rover gives no velocity direction; the reference then used look-at
+    control on the tag's bearing. Straight above the pad the bearing is undefined, so the
+    drone aligns with the pad's own heading (the bundle yaw) instead, which is what a
+    look-at converges to as the drone centres; without a tag it holds its heading.
+    """
+    if float(np.hypot(*rover_velocity_mps)) > config.yaw_moving_speed_mps:
+        heading = math.atan2(float(rover_velocity_mps[1]), float(rover_velocity_mps[0]))
+    elif tag_yaw_rad is not None:
+        heading = tag_yaw_rad
+    else:
+        return 0.0
+    error = wrap_angle_fast(heading - drone_yaw_rad)
+    rate = config.yaw_gain * error
+    return max(-config.yaw_rate_limit_radps, min(config.yaw_rate_limit_radps, rate))
+
+
+def home_velocity_mps(
+    config: GuidanceConfig, drone_xyz_m: np.ndarray, home_xy_m: np.ndarray
+) -> np.ndarray:
+    """Return to launch: fly home at the target altitude, then descend onto it."""
+    offset = home_xy_m - drone_xyz_m[:2]
+    horizontal = chase_velocity_mps(config, drone_xyz_m[:2], home_xy_m, np.zeros(2))
+    if float(np.hypot(*offset)) < config.home_landing_radius_m:
+        vz = -config.home_descent_mps
+    else:
+        vz = altitude_hold_mps(config, float(drone_xyz_m[2]), config.target_altitude_m)
+    return np.array([horizontal[0], horizontal[1], vz])

@@ -1,0 +1,340 @@
+"""The reference policy: rover EKF + tag filter + FOV-constrained MPC + mission tree.
+
+It consumes only the ``sensors`` observation and the public calibration (camera
+intrinsics and mount, tag layout, autopilot limits, rates), never simulator truth::
+
+    policy = ReferencePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs, episode_start=True)
+
+``predict`` has stable-baselines3's signature and accepts single or batched observations
+(a ``VecEnv``'s dict of ``(n_envs, ...)`` arrays). Each batch slot owns its estimators,
+MPC warm start and behaviour tree; a slot is reset when ``episode_start`` is true for it
+(SB3's ``evaluate_policy`` passes exactly that). When calling ``predict`` by hand for a
+new episode, pass ``episode_start=True`` (or call :meth:`ReferencePolicy.reset`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from controllers.guidance import (
+    GuidanceConfig,
+    aim_point_m,
+    allowed_error_m,
+    altitude_hold_mps,
+    chase_velocity_mps,
+    descent_velocity_mps,
+    home_velocity_mps,
+    touchdown_ready,
+    yaw_rate_radps,
+)
+from controllers.mission import MissionConfig, MissionContext, create_mission_tree
+from controllers.mpc import FovMpc, MpcConfig, camera_footprint_bound_m, vertical_fov_rad
+from controllers.rover_ekf import RoverEkf, RoverEkfConfig
+from controllers.tag_filter import TagFilter, TagFilterConfig
+from uav_land_env.frames import yaw_from_quat
+
+_OFFBOARD_INDEX = 1  # autopilot_mode one-hot order: DISARMED, OFFBOARD, HOLD, LAND, RTL
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What a real operator knows about the vehicle: read from ``env.unwrapped.config``.
+
+    Attributes:
+        control_dt_s: agent step.
+        hfov_rad, image_width_px, image_height_px: camera intrinsics.
+        camera_below_body_m: camera mount offset below the body centre.
+        landing_gear_height_m: body-centre height above a surface when the feet touch it.
+        max_horizontal_speed_mps, max_up_speed_mps, max_yaw_rate_radps: autopilot limits.
+        printed_tag_half_sizes_m: half the printed edge of each bundle tag (tag layout).
+    """
+
+    control_dt_s: float
+    hfov_rad: float
+    image_width_px: int
+    image_height_px: int
+    camera_below_body_m: float
+    landing_gear_height_m: float
+    max_horizontal_speed_mps: float
+    max_up_speed_mps: float
+    max_yaw_rate_radps: float
+    printed_tag_half_sizes_m: tuple[float, ...] = (0.25, 0.09375, 0.03125)
+
+    @classmethod
+    def from_config(cls, config: Any) -> Calibration:
+        """Extract the public calibration from an :class:`~uav_land_env.config.EnvConfig`."""
+        return cls(
+            control_dt_s=config.sim.control_dt_s,
+            hfov_rad=config.camera.hfov_rad,
+            image_width_px=config.camera.width_px,
+            image_height_px=config.camera.height_px,
+            camera_below_body_m=-config.camera.mount_position_body_m[2],
+            landing_gear_height_m=config.airframe.leg_length_m,
+            max_horizontal_speed_mps=config.autopilot.max_horizontal_speed_mps,
+            max_up_speed_mps=config.autopilot.max_up_speed_mps,
+            max_yaw_rate_radps=config.autopilot.max_yaw_rate_radps,
+            printed_tag_half_sizes_m=tuple(
+                float(size) / 2.0 for size in config.bundle.printed_sizes_m
+            ),
+        )
+
+    @property
+    def vfov_rad(self) -> float:
+        return vertical_fov_rad(self.hfov_rad, self.image_width_px, self.image_height_px)
+
+
+@dataclass(frozen=True)
+class ReferencePolicyConfig:
+    """Parameters of every part of the reference policy."""
+
+    mission: MissionConfig = field(default_factory=MissionConfig)
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    mpc: MpcConfig = field(default_factory=MpcConfig)
+    rover_ekf: RoverEkfConfig = field(default_factory=RoverEkfConfig)
+    tag_filter: TagFilterConfig = field(default_factory=TagFilterConfig)
+    footprint_fraction: float = 0.8
+    home_xy_m: tuple[float, float] = (0.0, 0.0)
+
+
+class ReferencePilot:
+    """The reference stack for one drone (one batch slot)."""
+
+    def __init__(self, calibration: Calibration, config: ReferencePolicyConfig) -> None:
+        self.calibration = calibration
+        self.config = config
+        guidance = config.guidance
+        if guidance.touchdown_height_m != calibration.landing_gear_height_m:
+            # The touchdown height is the landing gear's: take it from the calibration.
+            guidance = GuidanceConfig(
+                **{**guidance.__dict__, "touchdown_height_m": calibration.landing_gear_height_m}
+            )
+        self.guidance = guidance
+        self.mpc = FovMpc(config.mpc)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything: a new episode."""
+        self.ekf = RoverEkf(self.config.rover_ekf)
+        self.tag_filter = TagFilter(self.config.tag_filter)
+        self.context = MissionContext()
+        self.tree = create_mission_tree(self.context, self.config.mission)
+        self.last_command_mps = np.zeros(2)
+        self.pad_height_m: float | None = None  # pad top in the drone's estimated frame
+        self.relative_m: np.ndarray | None = None  # drone minus landing point, last known
+        self.fallbacks_at_reset = self.mpc.fallback_count
+        self.telemetry: dict[str, Any] = {}
+
+    def _tag_margin_m(self, footprint_half_m: float) -> float:
+        """Half the printed size of the largest tag that fits half the footprint.
+
+        The footprint bound must keep in view the tag that matters at this height: the
+        0.40 m tag high up, the 0.05 m one near touchdown. A fixed 0.25 m margin (half the
+        big tag) would pin the bound to its floor below a metre and make the MPC fight it.
+        """
+        fitting = [h for h in self.calibration.printed_tag_half_sizes_m
+                   if h <= 0.5 * footprint_half_m]
+        return max(fitting) if fitting else min(self.calibration.printed_tag_half_sizes_m)
+
+    # ------------------------------------------------------------------ one step
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The velocity setpoint ``[vx, vy, vz, yaw_rate]`` (ENU) for one observation."""
+        start = time.perf_counter()
+        cal, g = self.calibration, self.guidance
+        dt = cal.control_dt_s
+        drone = np.asarray(obs["drone_position_m"], dtype=float)
+        yaw = yaw_from_quat(obs["drone_quaternion_xyzw"])
+
+        # ---- estimation: rover EKF (GPS, odometry, IMU) and the tag filter (vision)
+        self.ekf.step(obs, dt)
+        self.tag_filter.predict(dt)
+        tag_age_s = float(obs["tag_age_s"][0])
+        seen_now = obs["tag_visible"][0] > 0.5 and tag_age_s <= 1e-6
+        tag_yaw = float(obs["tag_yaw_rad"][0]) if seen_now else None
+        if seen_now:
+            tag_world = drone + np.asarray(obs["tag_position_m"], dtype=float)
+            self.tag_filter.update(tag_world[:2])
+            self.ekf.update_vision(tag_world[:2], tag_yaw)
+            self.pad_height_m = float(tag_world[2])
+            height = float(-obs["tag_position_m"][2])
+            # The fresh measurement is the best relative position (no filter lag).
+            relative = -np.asarray(obs["tag_position_m"][:2], dtype=float)
+        tag_velocity = (self.tag_filter.smoothed_velocity_mps if self.tag_filter.initialised
+                        else self.ekf.velocity_mps)
+        if not seen_now:
+            pad_z = self.pad_height_m if self.pad_height_m is not None else 0.0
+            height = float(drone[2] - pad_z)
+            if self.relative_m is None:
+                relative = np.zeros(2)
+            else:
+                # Dead-reckon the last measured offset with the relative velocity: the tag
+                # filter's position lags by decimetres (R = 0.4 m^2), the offset does not.
+                velocity = np.asarray(obs["drone_velocity_mps"][:2], dtype=float)
+                relative = self.relative_m + (velocity - tag_velocity) * dt
+        self.relative_m = relative if (seen_now or self.relative_m is not None) else None
+
+        # ---- footprint and funnel
+        camera_height = max(height - cal.camera_below_body_m, 0.0)
+        footprint_radius = camera_height * math.tan(0.5 * cal.vfov_rad)
+        bound = camera_footprint_bound_m(
+            camera_height, cal.hfov_rad, cal.vfov_rad, yaw,
+            margin_m=self._tag_margin_m(footprint_radius),
+            fraction=self.config.footprint_fraction,
+        )
+        aim_offset, lookahead_s = aim_point_m(g, np.zeros(2), tag_velocity, height,
+                                              footprint_radius)
+        aim_relative = relative - aim_offset  # drone minus aim point
+        error = float(np.hypot(*relative))
+        aim_error = float(np.hypot(*aim_relative))
+        allowed = allowed_error_m(g, height)
+
+        # ---- mission tree
+        c = self.context
+        mode = obs["autopilot_mode"]
+        c.armed = bool(obs["autopilot_armed"][0] > 0.5)
+        c.offboard = bool(mode[_OFFBOARD_INDEX] > 0.5)
+        c.altitude_m = float(drone[2])
+        c.battery_soc = float(obs["battery_soc"][0])
+        c.tag_age_s = tag_age_s
+        inside = tag_age_s <= self.config.mission.vision_timeout_s and aim_error < allowed
+        c.tracking_stable_s = c.tracking_stable_s + dt if inside else 0.0
+        c.touchdown_ready = touchdown_ready(g, error, height)
+        self.tree.tick_once()
+        phase = c.phase
+
+        # ---- guidance for the phase
+        mpc_solution = None
+        descending = False
+        yaw_rate = 0.0
+        if phase == "setup":
+            command = np.zeros(3)
+        elif phase == "takeoff":
+            command = np.array([0.0, 0.0, altitude_hold_mps(g, drone[2], g.target_altitude_m)])
+        elif phase == "chase":
+            distance = float(np.hypot(*(self.ekf.position_m - drone[:2])))
+            horizon = min(g.chase_prediction_max_s, distance / g.chase_max_speed_mps)
+            target = self.ekf.predict_position(horizon)
+            horizontal = chase_velocity_mps(g, drone[:2], target, self.ekf.velocity_mps)
+            command = np.array([*horizontal, altitude_hold_mps(g, drone[2], g.target_altitude_m)])
+            yaw_rate = yaw_rate_radps(g, yaw, self.ekf.velocity_mps, None)
+        elif phase == "abort":
+            command = home_velocity_mps(g, drone, np.asarray(self.config.home_xy_m))
+        else:  # track, descend, touchdown: the MPC regulates the drone onto the aim point
+            x0 = relative if phase == "track" else aim_relative
+            mpc_solution = self.mpc.solve(x0, tag_velocity, self.last_command_mps, bound)
+            horizontal = mpc_solution.command_mps
+            if phase == "track":
+                vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
+            elif phase == "descend":
+                vz, descending = descent_velocity_mps(g, aim_error, height)
+            else:
+                vz, descending = -g.touchdown_speed_mps, True
+            command = np.array([horizontal[0], horizontal[1], vz])
+            yaw_rate = yaw_rate_radps(g, yaw, tag_velocity, tag_yaw)
+
+        self.last_command_mps = command[:2].copy()
+        action = np.array([*command, yaw_rate], dtype=np.float32)
+        high = np.array([cal.max_horizontal_speed_mps, cal.max_horizontal_speed_mps,
+                         cal.max_up_speed_mps, cal.max_yaw_rate_radps], dtype=np.float32)
+        action = np.clip(action, -high, high)
+        self.telemetry = {
+            "phase": phase,
+            "ekf_state": self.ekf.state,
+            "ekf_covariance_diag": np.diag(self.ekf.covariance).copy(),
+            "tag_filter_position_m": (self.tag_filter.position_m.copy()
+                                      if self.tag_filter.initialised else None),
+            "tag_velocity_mps": np.asarray(tag_velocity, dtype=float).copy(),
+            "height_above_pad_m": height,
+            "horizontal_error_m": error,
+            "aim_error_m": aim_error,
+            "allowed_error_m": allowed,
+            "lookahead_s": lookahead_s,
+            "descending": descending,
+            "footprint_bound_m": bound,
+            "mpc_predicted_relative_m": (None if mpc_solution is None
+                                         else mpc_solution.predicted_relative_positions_m),
+            "mpc_status": None if mpc_solution is None else mpc_solution.status,
+            "mpc_solve_time_s": None if mpc_solution is None else mpc_solution.solve_time_s,
+            "mpc_fallbacks": self.mpc.fallback_count - self.fallbacks_at_reset,
+            "action": action.copy(),
+            "compute_time_s": time.perf_counter() - start,
+        }
+        return action
+
+
+class ReferencePolicy:
+    """SB3-compatible wrapper: one :class:`ReferencePilot` per batch slot."""
+
+    def __init__(self, calibration: Calibration, config: ReferencePolicyConfig | None = None,
+                 record_telemetry: bool = False) -> None:
+        self.calibration = calibration
+        self.config = config or ReferencePolicyConfig()
+        self.record_telemetry = record_telemetry
+        self.pilots: list[ReferencePilot] = []
+        self.history: list[list[dict[str, Any]]] = []
+
+    @classmethod
+    def for_env(cls, env: Any, config: ReferencePolicyConfig | None = None,
+                record_telemetry: bool = False) -> ReferencePolicy:
+        """Build from an env (gymnasium env, wrapped or not, or an SB3 ``VecEnv``)."""
+        if hasattr(env, "get_attr") and hasattr(env, "num_envs"):
+            env_config = env.get_attr("config")[0]
+        else:
+            env_config = getattr(env, "unwrapped", env).config
+        obs_mode = None
+        unwrapped = getattr(env, "unwrapped", None)
+        if unwrapped is not None and hasattr(unwrapped, "obs_mode"):
+            obs_mode = unwrapped.obs_mode
+        if obs_mode not in (None, "sensors", "rgb"):
+            raise ValueError(
+                f"the reference policy needs obs_mode='sensors' (it never reads truth); this "
+                f"env has obs_mode={obs_mode!r}"
+            )
+        return cls(Calibration.from_config(env_config), config, record_telemetry)
+
+    def reset(self, slot: int | None = None) -> None:
+        """Reset one slot (or all): call at the start of an episode."""
+        slots = range(len(self.pilots)) if slot is None else [slot]
+        for index in slots:
+            self.pilots[index].reset()
+            if self.record_telemetry:
+                self.history[index] = []
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """Actions for single or batched ``sensors`` observations (SB3 ``predict``)."""
+        if not isinstance(observation, dict) or "tag_visible" not in observation:
+            raise ValueError(
+                "the reference policy needs the 'sensors' observation dict (obs_mode="
+                "'sensors'); got "
+                + (f"keys {sorted(observation)}" if isinstance(observation, dict)
+                   else type(observation).__name__)
+            )
+        batched = np.ndim(observation["battery_soc"]) == 2
+        n = observation["battery_soc"].shape[0] if batched else 1
+        while len(self.pilots) < n:
+            self.pilots.append(ReferencePilot(self.calibration, self.config))
+            self.history.append([])
+        starts = np.zeros(n, dtype=bool)
+        if episode_start is not None:
+            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool), (n,))
+        actions = np.zeros((n, 4), dtype=np.float32)
+        for i in range(n):
+            if starts[i]:
+                self.reset(i)
+            obs_i = {k: v[i] for k, v in observation.items()} if batched else observation
+            actions[i] = self.pilots[i].act(obs_i)
+            if self.record_telemetry:
+                self.history[i].append(self.pilots[i].telemetry)
+        return (actions if batched else actions[0]), None
