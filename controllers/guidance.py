@@ -11,7 +11,10 @@ Reference formulas (``SEED_NOTES.md``):
 * allowed error ``eps_max = max(0.2, 0.4 h)``; descend at ``descent_rate_mps`` only while
   ``|err| < eps_max``, otherwise hold height and re-centre (the gate really holds: one of
   the reference versions descended unconditionally);
-* touchdown when ``h <= h_td + 0.1`` and ``|err| < 0.15`` m;
+* touchdown when ``h <= h_td + 0.1`` and ``|err| < touchdown_max_error_m`` (the seed's
+  0.15 m let touchdowns land 10 cm off; 0.05 m is what a 3 cm median needs), the descent
+  holding at that gate height until then;
+* while the tag is lost during the descent, climb (``reacquire_climb_mps``) to regain it;
 * yaw rate ``clip(0.6 wrap(atan2(v) - yaw), +-0.4)`` when the rover moves faster than
   0.15 m/s, otherwise look-at control.
 
@@ -46,14 +49,15 @@ class GuidanceConfig:
     touchdown_speed_mps: float = 0.3
     touchdown_height_m: float = 0.2
     touchdown_height_margin_m: float = 0.1
-    touchdown_max_error_m: float = 0.15
-    lookahead_gain: float = 0.5
+    touchdown_max_error_m: float = 0.05
+    lookahead_gain: float = 0.0
     lookahead_fov_fraction: float = 0.7
     funnel_min_error_m: float = 0.2
     funnel_slope: float = 0.4
     yaw_gain: float = 0.6
     yaw_rate_limit_radps: float = 0.4
     yaw_moving_speed_mps: float = 0.15
+    reacquire_climb_mps: float = 0.5
     home_landing_radius_m: float = 0.5
     home_descent_mps: float = 0.7
 
@@ -62,7 +66,8 @@ class GuidanceConfig:
         for name in ("altitude_gain_per_s", "max_climb_mps", "max_sink_mps", "chase_gain_per_s",
                      "chase_max_speed_mps", "descent_rate_mps", "touchdown_speed_mps",
                      "touchdown_height_m", "touchdown_max_error_m", "funnel_min_error_m",
-                     "yaw_gain", "home_landing_radius_m", "home_descent_mps"):
+                     "yaw_gain", "home_landing_radius_m", "home_descent_mps",
+                     "reacquire_climb_mps"):
             check_positive(f"guidance.{name}", getattr(self, name))
         for name in ("chase_prediction_max_s", "touchdown_height_margin_m", "lookahead_gain",
                      "funnel_slope", "yaw_rate_limit_radps", "yaw_moving_speed_mps"):
@@ -121,9 +126,29 @@ def aim_point_m(
 def descent_velocity_mps(
     config: GuidanceConfig, error_m: float, height_m: float
 ) -> tuple[float, bool]:
-    """Funnel gate: ``(vz, inside)``; descend only while the error is inside the funnel."""
+    """Funnel gate: ``(vz, inside)``; descend only while the error is inside the funnel.
+
+    The descent stops at the touchdown gate height (``touchdown_height_m`` plus its
+    margin): below it only the committed touchdown, once :func:`touchdown_ready`, goes on.
+    Without that floor the funnel's 0.2 m minimum error would let the feet reach the pad
+    before the touchdown criteria were ever checked.
+    """
     inside = error_m < allowed_error_m(config, height_m)
-    return (-config.descent_rate_mps if inside else 0.0), inside
+    gate_m = config.touchdown_height_m + config.touchdown_height_margin_m
+    descend = -config.descent_rate_mps if inside else 0.0
+    # Near the gate, hold it (climbing back if the descent overshot it); the feet must not
+    # brush the pad before the touchdown is committed.
+    if height_m >= gate_m:
+        return descend, inside
+    hold = config.altitude_gain_per_s * (gate_m - height_m)
+    return max(descend, min(hold, config.max_climb_mps)), inside
+
+
+def reacquire_velocity_mps(config: GuidanceConfig, height_m: float) -> float:
+    """Climb while the tag is lost during the descent: a higher camera sees more."""
+    if height_m >= config.target_altitude_m:
+        return 0.0
+    return config.reacquire_climb_mps
 
 
 def touchdown_ready(config: GuidanceConfig, error_m: float, height_m: float) -> bool:

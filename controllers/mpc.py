@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import osqp
@@ -52,8 +52,9 @@ AXES = 2
 _ACCEPTED_STATUSES = frozenset(
     {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
 )
-"""OSQP statuses whose iterate is used. ``solved inaccurate`` still meets 10x the tolerances
-(about 1e-3 here), far below what a velocity command needs; anything else falls back."""
+"""OSQP statuses whose iterate is used. ``solved inaccurate`` (the iteration cap was hit at an
+iterate that meets OSQP's relaxed tolerances) is still far more precise than a velocity
+command needs; anything else (infeasible, iteration cap, time limit, ...) falls back."""
 
 _POLISH_SUCCESS = 1
 """OSQP's ``info.status_polish`` when polishing found the active set."""
@@ -69,14 +70,16 @@ class MpcConfig:
     used 1.0 m/s, which caps the rover speed it can ever land on at 1 m/s. The default
     10 m/s lets the drone keep up with an 8 m/s rover and still close a gap at 2 m/s.
 
-    The OSQP settings were tuned with ``benchmarks/mpc_speed.py`` for speed at an accuracy
-    of about 1e-4 m/s on the first command (polishing makes warm-started solves exact on the
-    active set at a small cost and is what keeps the first command within 1e-3 m/s of an
-    interior-point solution).
+    The OSQP settings were tuned with ``benchmarks/mpc_speed.py``. ADMM alone at these
+    tolerances is only good to about 1e-2 m/s here (the dual tolerance scales with the
+    slack weight), so polishing is on: it solves the KKT system of the identified active set
+    and makes the first command match an interior-point solution to about 1e-8 m/s, for
+    about 25 us. When polishing fails (about 1 % of cold, random problems) the step is
+    re-solved at 100x tighter tolerances; see :meth:`FovMpc._refine`.
     """
 
     horizon_steps: int = 20
-    """Prediction horizon N (steps)."""
+    """Prediction horizon N (steps); at most 500, as the condensed QP is dense in N."""
     dt_s: float = 0.05
     """Prediction step (s); the seed ran the MPC at 20 Hz with this step."""
     position_weight: float = 14.0
@@ -101,9 +104,13 @@ class MpcConfig:
     """OSQP checks convergence every this many iterations (warm starts converge in about 10)."""
     polish_refine_iterations: int = 1
     """Iterative-refinement steps of the polished solution; 1 already reaches ~1e-8 m/s."""
+    adaptive_rho_interval: int = 15
+    """ADMM iterations between OSQP's step-size (rho) adaptations. OSQP's default, 50, is
+    more than a warm-started step needs (about 10), so rho never adapted to the steady
+    tracking problem and the median solve took 50 % more iterations."""
 
     def __post_init__(self) -> None:
-        check_int_range("horizon_steps", self.horizon_steps, 1, 10_000)
+        check_int_range("horizon_steps", self.horizon_steps, 1, 500)
         check_positive("dt_s", self.dt_s)
         check_positive("position_weight", self.position_weight)
         check_non_negative("effort_weight", self.effort_weight)
@@ -119,6 +126,7 @@ class MpcConfig:
             raise TypeError(f"polishing must be a bool, got {self.polishing!r}")
         check_int_range("check_termination_every", self.check_termination_every, 1, None)
         check_int_range("polish_refine_iterations", self.polish_refine_iterations, 0, 100)
+        check_int_range("adaptive_rho_interval", self.adaptive_rho_interval, 1, None)
 
     def osqp_settings(self) -> dict[str, object]:
         """Keyword settings for ``osqp.OSQP.setup``."""
@@ -131,6 +139,7 @@ class MpcConfig:
             "polishing": self.polishing,
             "check_termination": self.check_termination_every,
             "polish_refine_iter": self.polish_refine_iterations,
+            "adaptive_rho_interval": self.adaptive_rho_interval,
         }
 
 
@@ -158,7 +167,7 @@ class MpcSolution:
     """True when the solver result was rejected and the fallback command was returned."""
     max_slack_m: float
     """Largest footprint-bound violation along the prediction (m); 0 when the bound holds."""
-    solver_iterations: int = field(default=0)
+    solver_iterations: int = 0
     """ADMM iterations OSQP used (diagnostic)."""
 
 
@@ -199,8 +208,12 @@ def camera_footprint_bound_m(
     Returns a new array ``[b_x, b_y]`` in metres.
     """
     height = check_non_negative("height_above_pad_m", height_above_pad_m)
-    hfov = check_range("hfov_rad", hfov_rad, 0.0, math.pi, low_inclusive=False, high_inclusive=False)
-    vfov = check_range("vfov_rad", vfov_rad, 0.0, math.pi, low_inclusive=False, high_inclusive=False)
+    hfov = check_range(
+        "hfov_rad", hfov_rad, 0.0, math.pi, low_inclusive=False, high_inclusive=False
+    )
+    vfov = check_range(
+        "vfov_rad", vfov_rad, 0.0, math.pi, low_inclusive=False, high_inclusive=False
+    )
     yaw = check_range("yaw_rad", yaw_rad)
     margin = check_non_negative("margin_m", margin_m)
     scale = check_range("fraction", fraction, 0.0, 1.0, low_inclusive=False)
@@ -213,41 +226,37 @@ def camera_footprint_bound_m(
     return np.maximum(bound, floor)
 
 
-def _largest_inscribed_box(half_forward_m: float, half_left_m: float, yaw_rad: float) -> tuple[float, float]:
+def _largest_inscribed_box(
+    half_forward_m: float, half_left_m: float, yaw_rad: float
+) -> tuple[float, float]:
     """Half extents of the largest-area world-axis-aligned box inside a yawed rectangle.
 
     The box corners (+-bx, +-by) lie in the rectangle iff their projections on the body axes
     stay within the half extents: ``bx |c| + by |s| <= a`` (forward) and
-    ``bx |s| + by |c| <= d`` (left). Maximising ``bx by`` (strictly log-concave) over that
-    polygon has its optimum either where one constraint alone is active (at its midpoint) or
-    at the two constraints' intersection.
+    ``bx |s| + by |c| <= d`` (left). Maximising ``bx by`` (log-concave) over that polygon
+    puts the optimum either at the midpoint of one constraint's segment, where only that
+    constraint is active, or at the intersection of both.
     """
-    cos_abs, sin_abs = abs(math.cos(yaw_rad)), abs(math.sin(yaw_rad))
+    c, s = abs(math.cos(yaw_rad)), abs(math.sin(yaw_rad))
     a, d = half_forward_m, half_left_m
     if a <= 0.0 or d <= 0.0:
         return 0.0, 0.0
+    tolerance = 1e-12 * max(a, d)
 
     def fits(bx: float, by: float) -> bool:
-        slack = 1e-12 * max(a, d)
-        return bx * cos_abs + by * sin_abs <= a + slack and bx * sin_abs + by * cos_abs <= d + slack
+        return bx * c + by * s <= a + tolerance and bx * s + by * c <= d + tolerance
 
     candidates = []
-    if cos_abs > 0.0 and sin_abs > 0.0:
-        for limit in (a, d):  # one constraint active: the midpoint of its segment
-            bx = limit / (2.0 * (cos_abs if limit is a else sin_abs))
-            by = limit / (2.0 * (sin_abs if limit is a else cos_abs))
-            if fits(bx, by):
-                candidates.append((bx, by))
-    determinant = cos_abs * cos_abs - sin_abs * sin_abs
-    if abs(determinant) > 1e-12:  # both constraints active
-        bx = (a * cos_abs - d * sin_abs) / determinant
-        by = (d * cos_abs - a * sin_abs) / determinant
-        if bx >= 0.0 and by >= 0.0 and fits(bx, by):
-            candidates.append((bx, by))
-    if not candidates:  # only reachable through rounding at 45 deg with a == d
-        side = min(a, d) / (cos_abs + sin_abs)
-        candidates.append((side, side))
-    return max(candidates, key=lambda box: box[0] * box[1])
+    if c > 0.0 and s > 0.0:
+        candidates += [(a / (2.0 * c), a / (2.0 * s)), (d / (2.0 * s), d / (2.0 * c))]
+    determinant = c * c - s * s
+    if abs(determinant) > 1e-12:
+        candidates.append(((a * c - d * s) / determinant, (d * c - a * s) / determinant))
+    feasible = [(bx, by) for bx, by in candidates if bx >= 0.0 and by >= 0.0 and fits(bx, by)]
+    if not feasible:  # only through rounding, at 45 deg with a == d: the square then fits
+        side = min(a, d) / (c + s)
+        feasible.append((side, side))
+    return max(feasible, key=lambda box: box[0] * box[1])
 
 
 class FovMpc:
@@ -308,7 +317,9 @@ class FovMpc:
         hessian = sparse.block_diag([sparse.csc_matrix(2.0 * input_hessian), zeros], format="csc")
         # The free response c[k] = x0 - (k+1) dt v_tag, stacked, as a matrix of [x0, v_tag].
         steps = np.arange(1, n + 1, dtype=float)[:, None]
-        free_response = np.hstack([np.kron(np.ones((n, 1)), eye_axes), np.kron(-dt * steps, eye_axes)])
+        free_response = np.hstack(
+            [np.kron(np.ones((n, 1)), eye_axes), np.kron(-dt * steps, eye_axes)]
+        )
 
         # The soft-box and slack rows are scaled by W / 30: their multipliers are bounded by
         # W = 1000, far above the others, and unscaled ADMM needed about 5x more iterations
@@ -329,11 +340,19 @@ class FovMpc:
         # q, l and u are affine in the step data d = [x0, v_tag, u_prev, b] (8 numbers); these
         # matrices give the entries that change, so a step costs three small mat-vecs.
         data_width = 4 * AXES
-        x0_v_cols, u_prev_cols, bound_cols = slice(0, 2 * AXES), slice(2 * AXES, 3 * AXES), slice(3 * AXES, 4 * AXES)
+        x0_v_cols, u_prev_cols, bound_cols = (
+            slice(0, 2 * AXES),
+            slice(2 * AXES, 3 * AXES),
+            slice(3 * AXES, 4 * AXES),
+        )
         # q_u = 2 dt Q cumulative' c - 2 R v_tag - 2 R_diff u_prev e_0
         self._data_to_q = np.zeros((block, data_width))
-        self._data_to_q[:, x0_v_cols] = 2.0 * cfg.position_weight * dt * cumulative.T @ free_response
-        self._data_to_q[:, AXES : 2 * AXES] -= 2.0 * cfg.effort_weight * np.kron(np.ones((n, 1)), eye_axes)
+        self._data_to_q[:, x0_v_cols] = (
+            2.0 * cfg.position_weight * dt * cumulative.T @ free_response
+        )
+        self._data_to_q[:, AXES : 2 * AXES] -= (
+            2.0 * cfg.effort_weight * np.kron(np.ones((n, 1)), eye_axes)
+        )
         self._data_to_q[:AXES, u_prev_cols] = -2.0 * cfg.rate_weight * eye_axes
         # soft (dt cumulative u - s) <= soft (b - c);  soft (dt cumulative u + s) >= -soft (b + c)
         bound_rows = np.kron(np.ones((n, 1)), eye_axes)
@@ -381,7 +400,9 @@ class FovMpc:
         self._path_shape = (n + 1, AXES)
         self._max_speed = cfg.max_speed_mps
 
-    def _fill_vectors(self, x0: np.ndarray, v_tag: np.ndarray, u_prev: np.ndarray, bound: np.ndarray) -> None:
+    def _fill_vectors(
+        self, x0: np.ndarray, v_tag: np.ndarray, u_prev: np.ndarray, bound: np.ndarray
+    ) -> None:
         """Write the step's data into ``q``, ``l``, ``u`` in place (no allocation)."""
         data = self._data
         data[0:2], data[2:4], data[4:6], data[6:8] = x0, v_tag, u_prev, bound
@@ -466,7 +487,9 @@ class FovMpc:
         the common case fast and every answer accurate.
         """
         cfg = self.config
-        self._solver.update_settings(eps_abs=cfg.eps_abs * _REFINE_FACTOR, eps_rel=cfg.eps_rel * _REFINE_FACTOR)
+        self._solver.update_settings(
+            eps_abs=cfg.eps_abs * _REFINE_FACTOR, eps_rel=cfg.eps_rel * _REFINE_FACTOR
+        )
         try:
             return self._solver.solve(raise_error=False)
         finally:
@@ -484,7 +507,9 @@ def _vector2(name: str, value: np.ndarray) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be a length-2 array of finite numbers, got {value!r}") from error
+        raise ValueError(
+            f"{name} must be a length-2 array of finite numbers, got {value!r}"
+        ) from error
     if array.shape != (AXES,):
         raise ValueError(f"{name} must have shape (2,), got shape {array.shape}")
     if not (math.isfinite(array[0]) and math.isfinite(array[1])):

@@ -31,6 +31,7 @@ from controllers.guidance import (
     chase_velocity_mps,
     descent_velocity_mps,
     home_velocity_mps,
+    reacquire_velocity_mps,
     touchdown_ready,
     yaw_rate_radps,
 )
@@ -98,7 +99,13 @@ class ReferencePolicyConfig:
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     mpc: MpcConfig = field(default_factory=MpcConfig)
     rover_ekf: RoverEkfConfig = field(default_factory=RoverEkfConfig)
-    tag_filter: TagFilterConfig = field(default_factory=TagFilterConfig)
+    # The white-noise-acceleration model, not the reference's position-heavy Q: the
+    # reference filter learns the rover's velocity over ~10 s, and every cm/s of lag in the
+    # MPC's feed-forward is a steady offset at touchdown; on the circle scenario it made 0
+    # of 8 landings against 8 of 8 (controllers/tag_filter.py has the comparison).
+    tag_filter: TagFilterConfig = field(
+        default_factory=lambda: TagFilterConfig(process_model="white_noise_acceleration")
+    )
     footprint_fraction: float = 0.8
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
@@ -128,6 +135,7 @@ class ReferencePilot:
         self.last_command_mps = np.zeros(2)
         self.pad_height_m: float | None = None  # pad top in the drone's estimated frame
         self.relative_m: np.ndarray | None = None  # drone minus landing point, last known
+        self.dead_reckoned_xy_m = np.zeros(2)  # integral of the drone's velocity estimate
         self.fallbacks_at_reset = self.mpc.fallback_count
         self.telemetry: dict[str, Any] = {}
 
@@ -157,9 +165,15 @@ class ReferencePilot:
         tag_age_s = float(obs["tag_age_s"][0])
         seen_now = obs["tag_visible"][0] > 0.5 and tag_age_s <= 1e-6
         tag_yaw = float(obs["tag_yaw_rad"][0]) if seen_now else None
+        drone_velocity = np.asarray(obs["drone_velocity_mps"], dtype=float)
+        # The autopilot's position estimate drifts (GPS-grade navigation); its velocity
+        # does not. Integrating the velocity gives a frame that is drift-free over a
+        # landing, so the tag velocity learnt in it carries no drift-rate bias (which the
+        # MPC would otherwise turn into a steady touchdown offset).
+        self.dead_reckoned_xy_m += drone_velocity[:2] * dt
         if seen_now:
             tag_world = drone + np.asarray(obs["tag_position_m"], dtype=float)
-            self.tag_filter.update(tag_world[:2])
+            self.tag_filter.update(self.dead_reckoned_xy_m + obs["tag_position_m"][:2])
             self.ekf.update_vision(tag_world[:2], tag_yaw)
             self.pad_height_m = float(tag_world[2])
             height = float(-obs["tag_position_m"][2])
@@ -175,8 +189,7 @@ class ReferencePilot:
             else:
                 # Dead-reckon the last measured offset with the relative velocity: the tag
                 # filter's position lags by decimetres (R = 0.4 m^2), the offset does not.
-                velocity = np.asarray(obs["drone_velocity_mps"][:2], dtype=float)
-                relative = self.relative_m + (velocity - tag_velocity) * dt
+                relative = self.relative_m + (drone_velocity[:2] - tag_velocity) * dt
         self.relative_m = relative if (seen_now or self.relative_m is not None) else None
 
         # ---- footprint and funnel
@@ -204,7 +217,8 @@ class ReferencePilot:
         c.tag_age_s = tag_age_s
         inside = tag_age_s <= self.config.mission.vision_timeout_s and aim_error < allowed
         c.tracking_stable_s = c.tracking_stable_s + dt if inside else 0.0
-        c.touchdown_ready = touchdown_ready(g, error, height)
+        recently_seen = tag_age_s <= self.config.mission.vision_timeout_s
+        c.touchdown_ready = recently_seen and touchdown_ready(g, error, height)
         self.tree.tick_once()
         phase = c.phase
 
@@ -231,6 +245,8 @@ class ReferencePilot:
             horizontal = mpc_solution.command_mps
             if phase == "track":
                 vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
+            elif phase == "descend" and not recently_seen:
+                vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, height)
             else:
@@ -247,8 +263,10 @@ class ReferencePilot:
             "phase": phase,
             "ekf_state": self.ekf.state,
             "ekf_covariance_diag": np.diag(self.ekf.covariance).copy(),
-            "tag_filter_position_m": (self.tag_filter.position_m.copy()
-                                      if self.tag_filter.initialised else None),
+            "tag_filter_position_m": (
+                self.tag_filter.position_m - self.dead_reckoned_xy_m + drone[:2]
+                if self.tag_filter.initialised else None
+            ),
             "tag_velocity_mps": np.asarray(tag_velocity, dtype=float).copy(),
             "height_above_pad_m": height,
             "horizontal_error_m": error,

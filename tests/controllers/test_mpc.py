@@ -22,7 +22,12 @@ cp = pytest.importorskip("cvxpy", reason="the MPC cross-check needs cvxpy (pip i
 
 HFOV_RAD = 1.74
 VFOV_RAD = vertical_fov_rad(HFOV_RAD, 640, 480)
-TIGHT_CLARABEL = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "tol_ktratio": 1e-10}
+TIGHT_CLARABEL = {
+    "tol_gap_abs": 1e-10,
+    "tol_gap_rel": 1e-10,
+    "tol_feas": 1e-10,
+    "tol_ktratio": 1e-10,
+}
 
 
 # -- an independent transcription of the QP ------------------------------------------------
@@ -57,7 +62,12 @@ class CvxpyMpc:
         self.x = x
 
     def first_command(self, x0, v_tag, u_prev, bound) -> tuple[np.ndarray, np.ndarray]:
-        self.x0.value, self.v_tag.value, self.u_prev.value, self.bound.value = x0, v_tag, u_prev, bound
+        self.x0.value, self.v_tag.value, self.u_prev.value, self.bound.value = (
+            x0,
+            v_tag,
+            u_prev,
+            bound,
+        )
         # Clarabel's default 1e-8 relative gap is loose for objectives of 1e4-1e5 (errors of
         # 2e-3 m/s were seen); SCS at 1e-9 and OSQP at 1e-9 agree with these settings.
         self.problem.solve(solver=cp.CLARABEL, **TIGHT_CLARABEL)
@@ -119,7 +129,9 @@ def lqr_first_command(config: MpcConfig, x0, v_tag, u_prev) -> np.ndarray:
 
 
 def test_long_unconstrained_horizon_reproduces_lqr_gain() -> None:
-    config = MpcConfig(horizon_steps=200, max_speed_mps=1e6, eps_abs=1e-8, eps_rel=1e-8, max_iter=100_000)
+    config = MpcConfig(
+        horizon_steps=200, max_speed_mps=1e6, eps_abs=1e-8, eps_rel=1e-8, max_iter=100_000
+    )
     mpc = FovMpc(config)
     huge_bound = np.full(2, 1e6)
     rng = np.random.default_rng(5)
@@ -127,7 +139,9 @@ def test_long_unconstrained_horizon_reproduces_lqr_gain() -> None:
         x0, v_tag, u_prev = rng.uniform(-3, 3, 2), rng.uniform(-5, 5, 2), rng.uniform(-5, 5, 2)
         step = mpc.solve(x0, v_tag, u_prev, huge_bound)
         assert step.status == "solved"
-        np.testing.assert_allclose(step.command_mps, lqr_first_command(config, x0, v_tag, u_prev), atol=1e-3)
+        np.testing.assert_allclose(
+            step.command_mps, lqr_first_command(config, x0, v_tag, u_prev), atol=1e-3
+        )
 
 
 def test_commands_respect_speed_bound_and_prediction_obeys_dynamics() -> None:
@@ -142,7 +156,9 @@ def test_commands_respect_speed_bound_and_prediction_obeys_dynamics() -> None:
         path = step.predicted_relative_positions_m
         assert path.shape == (config.horizon_steps + 1, 2)
         np.testing.assert_array_equal(path[0], x0)
-        np.testing.assert_allclose(np.diff(path, axis=0), config.dt_s * (step.planned_commands_mps - v_tag), atol=1e-12)
+        np.testing.assert_allclose(
+            np.diff(path, axis=0), config.dt_s * (step.planned_commands_mps - v_tag), atol=1e-12
+        )
         np.testing.assert_array_equal(step.command_mps, step.planned_commands_mps[0])
         expected_slack = max(0.0, (np.abs(path[1:]) - bound).max())
         assert step.max_slack_m == pytest.approx(expected_slack)
@@ -185,12 +201,18 @@ def test_iteration_cap_falls_back_to_previous_command() -> None:
         (1, "solved", np.full(80, np.nan)),
     ],
 )
-def test_rejected_solver_result_falls_back_and_recovers(monkeypatch, status_val, status, solution) -> None:
+def test_rejected_solver_result_falls_back_and_recovers(
+    monkeypatch, status_val, status, solution
+) -> None:
     mpc = FovMpc()
     args = (np.array([0.5, 0.2]), np.array([1.0, 0.0]), np.array([0.8, 0.1]), np.ones(2))
     good = mpc.solve(*args)
     real_solve = mpc._solver.solve
-    fake = SimpleNamespace(x=solution, y=np.zeros(160), info=SimpleNamespace(status=status, status_val=status_val, status_polish=1, iter=7))
+    fake = SimpleNamespace(
+        x=solution,
+        y=np.zeros(160),
+        info=SimpleNamespace(status=status, status_val=status_val, status_polish=1, iter=7),
+    )
     monkeypatch.setattr(mpc._solver, "solve", lambda raise_error=False: fake)
     step = mpc.solve(*args)
     assert step.used_fallback and mpc.fallback_count == 1
@@ -249,9 +271,13 @@ def test_vertical_fov_of_default_camera() -> None:
 def test_footprint_at_zero_and_right_angle_yaw() -> None:
     height, margin, fraction = 4.0, 0.25, 0.8
     forward, left = height * math.tan(VFOV_RAD / 2), height * math.tan(HFOV_RAD / 2)
-    bound = camera_footprint_bound_m(height, HFOV_RAD, VFOV_RAD, 0.0, margin_m=margin, fraction=fraction)
+    bound = camera_footprint_bound_m(
+        height, HFOV_RAD, VFOV_RAD, 0.0, margin_m=margin, fraction=fraction
+    )
     np.testing.assert_allclose(bound, [fraction * forward - margin, fraction * left - margin])
-    turned = camera_footprint_bound_m(height, HFOV_RAD, VFOV_RAD, math.pi / 2, margin_m=margin, fraction=fraction)
+    turned = camera_footprint_bound_m(
+        height, HFOV_RAD, VFOV_RAD, math.pi / 2, margin_m=margin, fraction=fraction
+    )
     np.testing.assert_allclose(turned, bound[::-1])
     # Far wider than the seed's 40-deg assumption (about 1.5-1.8 m at any height).
     assert bound.min() > 2.0
@@ -303,7 +329,12 @@ def test_footprint_floor_and_monotonic_in_height() -> None:
     ],
 )
 def test_footprint_bad_inputs_raise(kwargs, match) -> None:
-    arguments = {"height_above_pad_m": 2.0, "hfov_rad": HFOV_RAD, "vfov_rad": VFOV_RAD, "yaw_rad": 0.0}
+    arguments = {
+        "height_above_pad_m": 2.0,
+        "hfov_rad": HFOV_RAD,
+        "vfov_rad": VFOV_RAD,
+        "yaw_rad": 0.0,
+    }
     arguments.update(kwargs)
     with pytest.raises(ValueError, match=match):
         camera_footprint_bound_m(**arguments)

@@ -75,7 +75,7 @@ class AutopilotConfig:
     max_tilt_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
     max_yaw_rate_radps: float = 1.0
     velocity_p_xy: float = 2.6
-    velocity_i_xy: float = 0.6
+    velocity_i_xy: float = 1.0
     velocity_p_z: float = 4.0  # MPC_Z_VEL_P_ACC
     velocity_i_z: float = 2.0  # MPC_Z_VEL_I_ACC
     position_p_xy: float = 0.95  # MPC_XY_P
