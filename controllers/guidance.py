@@ -58,6 +58,10 @@ class GuidanceConfig:
     yaw_rate_limit_radps: float = 0.4
     yaw_moving_speed_mps: float = 0.15
     reacquire_climb_mps: float = 0.5
+    contact_margin_m: float = 0.03
+    contact_press_speed_mps: float = 1.5
+    correction_speed_base_mps: float = 0.3
+    correction_speed_per_m: float = 0.6
     home_landing_radius_m: float = 0.5
     home_descent_mps: float = 0.7
 
@@ -67,9 +71,11 @@ class GuidanceConfig:
                      "chase_max_speed_mps", "descent_rate_mps", "touchdown_speed_mps",
                      "touchdown_height_m", "touchdown_max_error_m", "funnel_min_error_m",
                      "yaw_gain", "home_landing_radius_m", "home_descent_mps",
-                     "reacquire_climb_mps"):
+                     "reacquire_climb_mps", "correction_speed_base_mps", "contact_margin_m",
+                     "contact_press_speed_mps"):
             check_positive(f"guidance.{name}", getattr(self, name))
         for name in ("chase_prediction_max_s", "touchdown_height_margin_m", "lookahead_gain",
+                     "correction_speed_per_m",
                      "funnel_slope", "yaw_rate_limit_radps", "yaw_moving_speed_mps"):
             check_range(f"guidance.{name}", getattr(self, name), 0.0, 100.0)
         check_range("guidance.lookahead_fov_fraction", self.lookahead_fov_fraction, 0.0, 1.0)
@@ -142,6 +148,28 @@ def descent_velocity_mps(
         return descend, inside
     hold = config.altitude_gain_per_s * (gate_m - height_m)
     return max(descend, min(hold, config.max_climb_mps)), inside
+
+
+def limit_correction_mps(
+    config: GuidanceConfig,
+    command_mps: np.ndarray,
+    target_velocity_mps: np.ndarray,
+    height_m: float,
+) -> np.ndarray:
+    """Cap the MPC's correction ``|u - v_tag|`` by a speed that shrinks near the pad.
+
+    The footprint bound is soft with a large L1 weight, so once the error exceeds it the
+    MPC corrects at full speed; near the pad the footprint is a few decimetres, the tilt
+    of a hard correction swings the body-fixed camera off the tag, and the recovery
+    oscillates. Correcting at most ``correction_speed_base_mps + correction_speed_per_m h``
+    keeps the tilt, and so the view, in check.
+    """
+    limit = config.correction_speed_base_mps + config.correction_speed_per_m * max(height_m, 0.0)
+    correction = np.asarray(command_mps, dtype=float) - target_velocity_mps
+    norm = float(np.hypot(*correction))
+    if norm > limit:
+        correction = correction * (limit / norm)
+    return target_velocity_mps + correction
 
 
 def reacquire_velocity_mps(config: GuidanceConfig, height_m: float) -> float:

@@ -19,8 +19,9 @@ Shape (guards ahead of tasks, re-evaluated every tick, as in py_trees' eternal g
         │       │   ├── IsTagVisible         seen within vision_timeout, or within
         │       │   │                        tag_loss_timeout while vision is active
         │       │   ├── VisionActiveMonitor  FAILURE after tag_loss_timeout; SUCCESS once
-        │       │   │                        the touchdown criteria hold; else RUNNING
-        │       │   │                        (track, then funnel descent)
+        │       │   │                        the touchdown criteria hold (until the tag is
+        │       │   │                        lost before contact); else RUNNING (track,
+        │       │   │                        then funnel descent)
         │       │   └── DisarmAndLand        committed final descent, RUNNING
         │       └── SearchChase          GPS chase toward the EKF's rover, RUNNING
         └── AbortMission             return to launch and land, RUNNING
@@ -69,7 +70,8 @@ class MissionContext:
     Inputs: ``armed``, ``offboard``, ``altitude_m`` (estimated, above home),
     ``battery_soc``, ``tag_age_s`` (time since the last detection), ``tracking_stable_s``
     (time the vision error has stayed inside the funnel), ``touchdown_ready`` (the
-    reference's touchdown criteria hold now).
+    reference's touchdown criteria hold now), ``touchdown_lost`` (the tag has been out of
+    view during the committed touchdown for too long, still clear of the pad).
     """
 
     armed: bool = False
@@ -79,6 +81,7 @@ class MissionContext:
     tag_age_s: float = 60.0
     tracking_stable_s: float = 0.0
     touchdown_ready: bool = False
+    touchdown_lost: bool = False
     # written by the tree
     phase: str = "setup"
     took_off: bool = False
@@ -149,6 +152,10 @@ class VisionActiveMonitor(_Leaf):
 
     def update(self) -> Status:
         c = self.context
+        if c.touchdown and c.touchdown_lost:
+            # The committed touchdown lost the tag before contact (the rover braked or
+            # turned under it): take the commitment back and re-acquire from the funnel.
+            c.touchdown = False
         if c.touchdown or (c.landing and c.touchdown_ready):
             c.touchdown = True
             return Status.SUCCESS

@@ -31,6 +31,7 @@ from controllers.guidance import (
     chase_velocity_mps,
     descent_velocity_mps,
     home_velocity_mps,
+    limit_correction_mps,
     reacquire_velocity_mps,
     touchdown_ready,
     yaw_rate_radps,
@@ -101,12 +102,21 @@ class ReferencePolicyConfig:
     rover_ekf: RoverEkfConfig = field(default_factory=RoverEkfConfig)
     # The white-noise-acceleration model, not the reference's position-heavy Q: the
     # reference filter learns the rover's velocity over ~10 s, and every cm/s of lag in the
-    # MPC's feed-forward is a steady offset at touchdown; on the circle scenario it made 0
-    # of 8 landings against 8 of 8 (controllers/tag_filter.py has the comparison).
+    # MPC's feed-forward is a steady offset at touchdown (circle: 0 of 8 landings against
+    # 8 of 8). Its acceleration PSD is sized for a braking rover (2 m/s^2 for ~1 s:
+    # stop_and_go went from 0-4 of 8 at q = 1-3 to 8 of 8 at q = 30, with seed_straight's
+    # accuracy unchanged, because vision fixes near the pad are millimetre-precise).
     tag_filter: TagFilterConfig = field(
-        default_factory=lambda: TagFilterConfig(process_model="white_noise_acceleration")
+        default_factory=lambda: TagFilterConfig(
+            process_model="white_noise_acceleration", acceleration_psd_m2ps3=30.0
+        )
     )
     footprint_fraction: float = 0.8
+    touchdown_loss_timeout_s: float = 0.3
+    # Wheel odometry into the tag filter (variance, or None for off). Off by default: at
+    # 0.3 m/s noise it made the feed-forward jitter (seed_straight median 0.8 -> 3 cm)
+    # for less than the acceleration PSD above gains on braking rovers.
+    odometry_variance_m2ps2: float | None = None
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
 
@@ -136,6 +146,7 @@ class ReferencePilot:
         self.pad_height_m: float | None = None  # pad top in the drone's estimated frame
         self.relative_m: np.ndarray | None = None  # drone minus landing point, last known
         self.dead_reckoned_xy_m = np.zeros(2)  # integral of the drone's velocity estimate
+        self.pad_yaw_rad: float | None = None  # pad heading from vision, turned by the IMU
         self.fallbacks_at_reset = self.mpc.fallback_count
         self.telemetry: dict[str, Any] = {}
 
@@ -161,7 +172,9 @@ class ReferencePilot:
 
         # ---- estimation: rover EKF (GPS, odometry, IMU) and the tag filter (vision)
         self.ekf.step(obs, dt)
-        self.tag_filter.predict(dt)
+        imu_fresh = float(obs["rover_imu_age_s"][0]) <= self.config.mission.vision_timeout_s
+        rover_yaw_rate = float(obs["rover_imu_yaw_rate_radps"][0]) if imu_fresh else 0.0
+        self.tag_filter.predict(dt, rover_yaw_rate)
         tag_age_s = float(obs["tag_age_s"][0])
         seen_now = obs["tag_visible"][0] > 0.5 and tag_age_s <= 1e-6
         tag_yaw = float(obs["tag_yaw_rad"][0]) if seen_now else None
@@ -171,6 +184,20 @@ class ReferencePilot:
         # landing, so the tag velocity learnt in it carries no drift-rate bias (which the
         # MPC would otherwise turn into a steady touchdown offset).
         self.dead_reckoned_xy_m += drone_velocity[:2] * dt
+        if seen_now:
+            self.pad_yaw_rad = tag_yaw
+        elif self.pad_yaw_rad is not None:
+            self.pad_yaw_rad += rover_yaw_rate * dt
+        variance = self.config.odometry_variance_m2ps2
+        if variance is not None and obs["rover_odom_new"][0] > 0.5 and self.tag_filter.initialised:
+            # Wheel odometry through the pad's heading: the first to know of a braking rover.
+            heading = self.pad_yaw_rad if self.pad_yaw_rad is not None else self.ekf.yaw_rad
+            forward, left = (float(v) for v in obs["rover_odom_velocity_mps"])
+            c_h, s_h = math.cos(heading), math.sin(heading)
+            self.tag_filter.update_velocity(
+                np.array([c_h * forward - s_h * left, s_h * forward + c_h * left]),
+                variance,
+            )
         if seen_now:
             tag_world = drone + np.asarray(obs["tag_position_m"], dtype=float)
             self.tag_filter.update(self.dead_reckoned_xy_m + obs["tag_position_m"][:2])
@@ -219,6 +246,8 @@ class ReferencePilot:
         c.tracking_stable_s = c.tracking_stable_s + dt if inside else 0.0
         recently_seen = tag_age_s <= self.config.mission.vision_timeout_s
         c.touchdown_ready = recently_seen and touchdown_ready(g, error, height)
+        c.touchdown_lost = (tag_age_s > self.config.touchdown_loss_timeout_s
+                            and height > g.touchdown_height_m + 0.03)
         self.tree.tick_once()
         phase = c.phase
 
@@ -242,15 +271,20 @@ class ReferencePilot:
         else:  # track, descend, touchdown: the MPC regulates the drone onto the aim point
             x0 = relative if phase == "track" else aim_relative
             mpc_solution = self.mpc.solve(x0, tag_velocity, self.last_command_mps, bound)
-            horizontal = mpc_solution.command_mps
+            horizontal = limit_correction_mps(g, mpc_solution.command_mps, tag_velocity, height)
             if phase == "track":
                 vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
             elif phase == "descend" and not recently_seen:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, height)
-            else:
+            elif height > g.touchdown_height_m + g.contact_margin_m:
                 vz, descending = -g.touchdown_speed_mps, True
+            else:
+                # Feet on the pad: press down so that the rotors hand the weight to the
+                # legs and friction carries the drone when the rover brakes or turns (the
+                # seed's PX4 LAND + disarm did this by cutting thrust).
+                vz, descending = -g.contact_press_speed_mps, True
             command = np.array([horizontal[0], horizontal[1], vz])
             yaw_rate = yaw_rate_radps(g, yaw, tag_velocity, tag_yaw)
 

@@ -188,15 +188,35 @@ class TagFilter:
         """Normalised innovation squared of the latest detection (``nan`` before one)."""
         return self._last_nis
 
-    def predict(self, dt_s: float) -> None:
-        """Propagate by ``dt_s`` seconds (a no-op on the state before initialisation)."""
+    def predict(self, dt_s: float, yaw_rate_radps: float = 0.0) -> None:
+        """Propagate by ``dt_s`` seconds (a no-op on the state before initialisation).
+
+        ``yaw_rate_radps`` (the rover's IMU yaw rate, relayed by the rover) turns the
+        velocity as a coordinated turn: a rover on a curve changes direction, not speed, and
+        a constant-velocity model that ignores it lags by a centripetal acceleration times
+        its time constant. With 0 this is exactly the constant-velocity model. The smoothed
+        velocity output turns by the same angle.
+        """
         dt_s = check_non_negative("dt_s", dt_s)
+        if not math.isfinite(yaw_rate_radps):
+            raise ValueError(f"yaw_rate_radps must be finite, got {yaw_rate_radps!r}")
         self._time_since_update_s += dt_s
         if not self._initialised:
             return
+        angle = yaw_rate_radps * dt_s
+        c, s = math.cos(angle), math.sin(angle)
+        turn = np.array([[c, -s], [s, c]])
+        if abs(angle) > 1e-9:
+            # Exact position over a constant-rate turn: integral of R(w t) dt.
+            w = yaw_rate_radps
+            sweep = np.array([[s / w, -(1.0 - c) / w], [(1.0 - c) / w, s / w]])
+        else:
+            sweep = dt_s * np.eye(2)
         f = np.eye(STATE_DIM)
-        f[POSITION, VELOCITY] = dt_s * np.eye(2)
+        f[POSITION, VELOCITY] = sweep
+        f[VELOCITY, VELOCITY] = turn
         self._kf.predict(F=f, Q=self.config.process_noise(dt_s))
+        self._smoothed_velocity_mps = turn @ self._smoothed_velocity_mps
 
     def update(self, tag_position_m: np.ndarray) -> None:
         """Fuse one detection: the tag's world ENU position ``[x, y]``."""
@@ -222,6 +242,25 @@ class TagFilter:
         smoothed = alpha * self._kf.x[VELOCITY, 0] + (1.0 - alpha) * self._smoothed_velocity_mps
         limit = self.config.max_velocity_mps
         self._smoothed_velocity_mps = np.clip(smoothed, -limit, limit)
+
+    def update_velocity(self, velocity_mps: np.ndarray, variance_m2ps2: float) -> None:
+        """Fuse a direct measurement of the tag's ENU velocity ``[vx, vy]``.
+
+        The rover's wheel odometry, rotated into the world by the pad's heading, measures
+        the pad's velocity without waiting for positions to differentiate; when the rover
+        brakes, this is what tells the filter first. It is independent of the vision
+        fixes, so fusing both counts nothing twice. Ignored before the first detection.
+        """
+        z = np.array(velocity_mps, dtype=float)
+        if z.shape != (2,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"velocity_mps must be 2 finite numbers, got {velocity_mps!r}")
+        variance = check_positive("variance_m2ps2", variance_m2ps2)
+        if not self._initialised:
+            return
+        h = np.zeros((2, STATE_DIM))
+        h[:, VELOCITY] = np.eye(2)
+        # The smoothed output advances on vision fixes only, at its documented rate.
+        self._kf.update(z.reshape(2, 1), R=variance * np.eye(2), H=h)
 
     def _state(self, part: slice) -> np.ndarray:
         self._require_initialised()

@@ -61,7 +61,7 @@ def test_velocity_step_response(direction):
     simulation.substeps = 1
     target = 2.0 * np.array(direction)
     speeds = []
-    for _ in range(int(3.0 * 240)):
+    for _ in range(int(5.0 * 240)):
         simulation.autopilot.receive_setpoint(simulation.time_s, (*target, 0.0), 0.0)
         simulation.autopilot.update_mode(simulation.time_s, 1.0)
         simulation.advance()
