@@ -1,6 +1,8 @@
 """``uav-land``: the benchmark's command line.
 
 Subcommands:
+  evaluate    run the evaluation protocol (default: the reference MPC policy on
+              seed_straight, 5 episodes), print a table, write JSON/CSV/Markdown
   scenarios   list the shipped scenarios with their descriptions
   smoke       fly a few short episodes with a simple scripted climb-and-chase and print
               what happened (a check that the installation works)
@@ -22,6 +24,40 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from baselines.evaluate import evaluate, summarize, summary_table, write_evaluation
+
+    scenarios = args.scenario or ["seed_straight"]
+    records, summaries = [], []
+    try:
+        for scenario in scenarios:
+            scenario_records = evaluate(args.policy, scenario, args.episodes, args.seed,
+                                        tag_source=args.tag_source)
+            records += scenario_records
+            summaries.append(summarize(scenario_records))
+    except (ValueError, TypeError) as error:
+        print(f"uav-land evaluate: error: {error}", file=sys.stderr)
+        return 2
+    command = "uav-land evaluate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else None
+    out = Path(args.out)
+    paths = write_evaluation(records, summaries, out, args.name, command)
+    print(summary_table(summaries))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
 
 
 def _cmd_scenarios(_: argparse.Namespace) -> int:
@@ -75,6 +111,28 @@ def build_parser() -> argparse.ArgumentParser:
         description="Vision-based quadrotor landing on a moving ground vehicle: benchmark CLI.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p_eval = sub.add_parser(
+        "evaluate", help="evaluate a policy on seeded episodes (the README's main job)",
+        description="Run seeded episodes (seeds SEED, SEED+1, ...) of each scenario and "
+        "report the success rate with its Wilson 95 %% interval, touchdown errors and "
+        "failure categories.",
+    )
+    p_eval.add_argument("--policy", default="reference",
+                        help="reference (the MPC pipeline, default), random, or ppo:PATH")
+    p_eval.add_argument("--scenario", action="append",
+                        help="scenario name or YAML path; repeat for several "
+                        "(default: seed_straight)")
+    p_eval.add_argument("--episodes", type=_positive_int, default=5,
+                        help="episodes per scenario (default: 5)")
+    p_eval.add_argument("--seed", type=_non_negative_int, default=0,
+                        help="seed of the first episode (default: 0)")
+    p_eval.add_argument("--tag-source", default="geometric", choices=["geometric"],
+                        help="tag detection model (default: geometric)")
+    p_eval.add_argument("--out", default="results/eval",
+                        help="output folder (default: results/eval)")
+    p_eval.add_argument("--name", default="evaluation",
+                        help="file name stem of the outputs (default: evaluation)")
+    p_eval.set_defaults(func=_cmd_evaluate)
     p_scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     p_scen.set_defaults(func=_cmd_scenarios)
     p_smoke = sub.add_parser("smoke", help="fly short scripted episodes to check the install")

@@ -43,6 +43,13 @@ Neither dominates: the reference model is the quieter one on the seed scenario (
 white-noise-acceleration model the one that follows turning or accelerating rovers. The
 reference variant is therefore the default, and the other one is a configuration switch.
 
+Turn rate and velocity inputs
+-----------------------------
+``predict(dt, yaw_rate_radps)`` takes the rover's relayed IMU yaw rate and turns the
+velocity state (and the smoothed output) as a coordinated turn; with 0 it is the plain
+constant-velocity model. ``update_velocity`` fuses a direct velocity measurement (wheel
+odometry through the pad heading), which is independent of the vision fixes.
+
 The rover EKF (:mod:`controllers.rover_ekf`) can also take these vision fixes through
 ``update_vision``; it fuses them with GPS and wheel odometry and is the estimator to use when
 the tag is not in view. Feeding the EKF's velocity into this filter as a measurement would

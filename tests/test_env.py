@@ -256,3 +256,30 @@ def test_public_calibration_is_exposed():
     assert config.bundle.tag_ids == (23, 11, 19)
     assert env.spec.max_episode_steps == 2400
     env.close()
+
+
+def _episode_digest(seed: int) -> str:
+    import hashlib
+
+    env = make("sensors", scenario="random")
+    obs, _ = env.reset(seed=seed)
+    digest = hashlib.sha256()
+    for step in range(80):
+        action = np.array([np.sin(step / 10), np.cos(step / 7), 1.0, 0.1], np.float32)
+        obs, *_ = env.step(action)
+        for key in sorted(obs):
+            digest.update(obs[key].tobytes())
+    env.close()
+    return digest.hexdigest()
+
+
+def test_same_seed_same_episode_in_another_process():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys; sys.path.insert(0, 'tests'); import test_env; "
+            "print(test_env._episode_digest(11))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True, cwd=Path(__file__).resolve().parent.parent)
+    assert result.stdout.strip().splitlines()[-1] == _episode_digest(11)

@@ -358,7 +358,8 @@ def _coerce(hint: Any, value: Any, name: str) -> Any:
             return tuple(_coerce(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise ValueError(f"{name} must have {len(args)} elements, got {len(value)}")
-        return tuple(_coerce(a, v, f"{name}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        pairs = enumerate(zip(args, value, strict=True))
+        return tuple(_coerce(a, v, f"{name}[{i}]") for i, (a, v) in pairs)
     if hint is bool:
         if not isinstance(value, bool):
             raise TypeError(f"{name} must be true or false, got {value!r}")

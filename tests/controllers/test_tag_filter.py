@@ -177,3 +177,53 @@ def test_smoothed_velocity_is_clamped_per_axis():
     tag_filter.predict(DT_S)
     tag_filter.update(tag_filter.position_m + [0.3, -0.05])
     assert tag_filter.smoothed_velocity_mps[0] == 3.0
+
+
+def test_coordinated_turn_follows_a_circling_target():
+    """With the target's yaw rate as input, the velocity turns with it: no lag on a circle."""
+    speed, radius = 4.0, 10.0
+    yaw_rate = speed / radius
+    rng = np.random.default_rng(7)
+    lags = {}
+    for label, rate_input in (("constant velocity", 0.0), ("coordinated turn", yaw_rate)):
+        tag_filter = TagFilter(TagFilterConfig(process_model="white_noise_acceleration"))
+        errors = []
+        for k in range(400):
+            angle = yaw_rate * k * DT_S
+            truth_position = radius * np.array([np.sin(angle), 1.0 - np.cos(angle)])
+            truth_velocity = speed * np.array([np.cos(angle), np.sin(angle)])
+            if k:
+                tag_filter.predict(DT_S, rate_input)
+            tag_filter.update(truth_position + rng.normal(0.0, 0.05, 2))
+            if k > 200:
+                errors.append(np.linalg.norm(tag_filter.velocity_mps - truth_velocity))
+        lags[label] = float(np.mean(errors))
+    assert lags["coordinated turn"] < 0.5 * lags["constant velocity"]
+    assert lags["coordinated turn"] < 0.15
+
+
+def test_zero_yaw_rate_is_the_constant_velocity_model():
+    a, b = TagFilter(), TagFilter()
+    for tag_filter in (a, b):
+        tag_filter.update([1.0, 2.0])
+    a.predict(DT_S)
+    b.predict(DT_S, 0.0)
+    np.testing.assert_array_equal(a.position_m, b.position_m)
+    np.testing.assert_array_equal(a.covariance, b.covariance)
+    with pytest.raises(ValueError, match="yaw_rate_radps"):
+        a.predict(DT_S, float("nan"))
+
+
+def test_velocity_measurement_pulls_the_velocity_and_is_ignored_before_a_fix():
+    tag_filter = TagFilter()
+    tag_filter.update_velocity(np.array([2.0, 0.0]), 0.1)  # no fix yet: ignored
+    assert not tag_filter.initialised
+    tag_filter.update([0.0, 0.0])
+    for _ in range(40):
+        tag_filter.predict(DT_S)
+        tag_filter.update_velocity(np.array([2.0, -1.0]), 0.1)
+    np.testing.assert_allclose(tag_filter.velocity_mps, [2.0, -1.0], atol=0.05)
+    with pytest.raises(ValueError, match="velocity_mps"):
+        tag_filter.update_velocity(np.array([np.nan, 0.0]), 0.1)
+    with pytest.raises(ValueError, match="variance"):
+        tag_filter.update_velocity(np.array([0.0, 0.0]), 0.0)

@@ -1,0 +1,85 @@
+"""Landing quality of the reference policy: seeded episodes per scenario.
+
+Runs the evaluation protocol (``baselines.evaluate``) for the reference policy on every
+scenario of the environment issue and checks the goals: ``seed_straight`` 100 % landings
+with a median touchdown error of at most 3 cm and a p95 of at most 8 cm; ``straight_fast``,
+``circle``, ``figure8``, ``lane_change``, ``stop_and_go`` at least 95 % landings each.
+
+Run:  python benchmarks/landing_quality.py [--episodes 100] [--tag-source geometric]
+Writes results/benchmarks/landing_quality.{json,csv,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(__file__))
+from _common import RESULTS_DIR, machine_facts  # noqa: E402
+
+from baselines.evaluate import evaluate, summarize, summary_table, write_evaluation  # noqa: E402
+
+SCENARIOS = ("seed_straight", "straight_fast", "circle", "figure8", "lane_change",
+             "stop_and_go", "random")
+GOAL_RATE = {"seed_straight": 1.0, "straight_fast": 0.95, "circle": 0.95, "figure8": 0.95,
+             "lane_change": 0.95, "stop_and_go": 0.95}
+GOAL_SEED_MEDIAN_M = 0.03
+GOAL_SEED_P95_M = 0.08
+
+
+def goals_met(summary: dict) -> dict[str, bool]:
+    scenario = summary["scenario"]
+    checks = {}
+    if scenario in GOAL_RATE:
+        checks["success_rate"] = summary["success_rate"] >= GOAL_RATE[scenario]
+    if scenario == "seed_straight":
+        median, p95 = summary["touchdown_error_median_m"], summary["touchdown_error_p95_m"]
+        checks["median_error"] = median is not None and median <= GOAL_SEED_MEDIAN_M
+        checks["p95_error"] = p95 is not None and p95 <= GOAL_SEED_P95_M
+    return checks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100, help="episodes per scenario")
+    parser.add_argument("--scenarios", default=",".join(SCENARIOS),
+                        help="comma-separated scenario names")
+    parser.add_argument("--tag-source", default="geometric", choices=["geometric"])
+    args = parser.parse_args()
+    if args.episodes < 1:
+        parser.error("--episodes must be positive")
+    start = time.perf_counter()
+    records, summaries = [], []
+    for scenario in args.scenarios.split(","):
+        scenario_records = evaluate("reference", scenario, args.episodes,
+                                    tag_source=args.tag_source)
+        summary = summarize(scenario_records)
+        summary["goals_met"] = goals_met(summary)
+        records += scenario_records
+        summaries.append(summary)
+        print(summary_table([summary]).splitlines()[-1], flush=True)
+    elapsed = time.perf_counter() - start
+    command = (f"python benchmarks/landing_quality.py --episodes {args.episodes} "
+               f"--tag-source {args.tag_source}")
+    paths = write_evaluation(records, summaries, RESULTS_DIR, "landing_quality", command)
+    goals = [
+        f"- {s['scenario']}: " + ", ".join(f"{k} {'met' if v else 'NOT met'}"
+                                           for k, v in s["goals_met"].items())
+        for s in summaries if s["goals_met"]
+    ]
+    facts = machine_facts()
+    with paths["md"].open("a") as handle:
+        handle.write(
+            "\nGoals: seed_straight 100 % landed, median error <= 3 cm, p95 <= 8 cm; the "
+            "other named scenarios >= 95 % landed (`random` is reported, without a goal).\n\n"
+            + "\n".join(goals)
+            + f"\n\nTag source: {args.tag_source}. Wall time {elapsed / 60:.1f} min on "
+            f"{facts['cpu_count']} cores (one process), commit {facts['commit']}.\n"
+        )
+    print(paths["md"].read_text())
+
+
+if __name__ == "__main__":
+    main()

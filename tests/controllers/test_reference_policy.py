@@ -1,0 +1,366 @@
+"""Tests of the reference policy as a whole: construction, batching, resets, telemetry,
+sensor-only inputs, and (``slow``) full landings on ``seed_straight``."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import uav_land_env  # noqa: F401  (registers MovingPadLanding-v0)
+from controllers.reference_policy import ReferencePolicy
+from uav_land_env.observations import OBSERVATION_LAYOUTS
+
+ENV_ID = "MovingPadLanding-v0"
+CONTROLLERS_DIR = Path(__file__).resolve().parents[2] / "controllers"
+SENSOR_KEYS = frozenset(OBSERVATION_LAYOUTS["sensors"])
+TRUTH_ONLY_KEYS = sorted(set(OBSERVATION_LAYOUTS["state"]) - SENSOR_KEYS)
+TELEMETRY_KEYS = ("phase", "ekf_state", "mpc_predicted_relative_m", "allowed_error_m",
+                  "mpc_solve_time_s", "compute_time_s")
+
+
+@pytest.fixture
+def env() -> Iterator[gym.Env]:
+    environment = gym.make(ENV_ID, scenario="seed_straight")
+    yield environment
+    environment.close()
+
+
+def make_vec_env(n_envs: int, seed: int, monitor: bool = False) -> Any:
+    vec_env_module = pytest.importorskip(
+        "stable_baselines3.common.vec_env",
+        reason="needs stable-baselines3 (pip install 'uav-land-bench[rl]')",
+    )
+
+    def factory() -> gym.Env:
+        environment = gym.make(ENV_ID, scenario="seed_straight")
+        if monitor:
+            from stable_baselines3.common.monitor import Monitor
+
+            environment = Monitor(environment)
+        return environment
+
+    vec_env = vec_env_module.DummyVecEnv([factory] * n_envs)
+    vec_env.seed(seed)  # slot i is reset with seed + i
+    return vec_env
+
+
+def slot(observation: dict[str, np.ndarray], index: int) -> dict[str, np.ndarray]:
+    return {key: value[index] for key, value in observation.items()}
+
+
+def run_episode(env: gym.Env, policy: ReferencePolicy, seed: int, max_steps: int
+                ) -> tuple[int, dict[str, Any], float]:
+    """Run up to ``max_steps``; return (steps taken, last info, return)."""
+    obs, info = env.reset(seed=seed)
+    steps, total, done = 0, 0.0, False
+    while steps < max_steps and not done:
+        action, _ = policy.predict(obs, episode_start=steps == 0)
+        obs, reward, terminated, truncated, info = env.step(action)
+        steps += 1
+        total += reward
+        done = terminated or truncated
+    return steps, info, total
+
+
+# -- construction and input checks ---------------------------------------------------------
+def test_for_env_on_a_sensors_env(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env)
+    config = env.unwrapped.config
+    assert policy.calibration.control_dt_s == config.sim.control_dt_s
+    assert policy.calibration.landing_gear_height_m == config.airframe.leg_length_m
+    obs, _ = env.reset(seed=0)
+    action, state = policy.predict(obs, episode_start=True)
+    assert state is None
+    assert action.shape == (4,)
+    assert action.dtype == np.float32
+    assert env.action_space.contains(action)
+
+
+def test_for_env_rejects_a_state_env() -> None:
+    state_env = gym.make(ENV_ID, obs_mode="state")
+    try:
+        with pytest.raises(ValueError, match=r"needs obs_mode='sensors'.*obs_mode='state'"):
+            ReferencePolicy.for_env(state_env)
+    finally:
+        state_env.close()
+
+
+def test_predict_rejects_a_non_sensors_observation(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env)
+    state_env = gym.make(ENV_ID, obs_mode="state")
+    try:
+        state_obs, _ = state_env.reset(seed=0)
+    finally:
+        state_env.close()
+    with pytest.raises(ValueError, match=r"needs the 'sensors' observation dict.*got keys"):
+        policy.predict(state_obs, episode_start=True)
+    with pytest.raises(ValueError, match=r"'sensors' observation dict.*got ndarray"):
+        policy.predict(np.zeros(40, dtype=np.float32))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known bug: for_env reads obs_mode from env.unwrapped, which a VecEnv lacks, so a "
+    "VecEnv of obs_mode='state' envs is accepted (predict still rejects its observations)",
+)
+def test_for_env_rejects_a_state_vec_env() -> None:
+    vec_env_module = pytest.importorskip("stable_baselines3.common.vec_env")
+    vec_env = vec_env_module.DummyVecEnv([lambda: gym.make(ENV_ID, obs_mode="state")])
+    try:
+        with pytest.raises(ValueError, match=r"needs obs_mode='sensors'"):
+            ReferencePolicy.for_env(vec_env)
+    finally:
+        vec_env.close()
+
+
+def test_predict_rejects_a_state_vec_env_observation() -> None:
+    vec_env_module = pytest.importorskip("stable_baselines3.common.vec_env")
+    vec_env = vec_env_module.DummyVecEnv([lambda: gym.make(ENV_ID, obs_mode="state")])
+    try:
+        policy = ReferencePolicy.for_env(vec_env)  # see the xfail above
+        with pytest.raises(ValueError, match=r"'sensors' observation dict.*relative_position_m"):
+            policy.predict(vec_env.reset(), episode_start=np.ones(1, dtype=bool))
+    finally:
+        vec_env.close()
+
+
+# -- single and batched observations -------------------------------------------------------
+def test_batched_predict_shapes_and_bounds() -> None:
+    vec_env = make_vec_env(2, seed=3)
+    try:
+        obs = vec_env.reset()
+        assert obs["battery_soc"].shape == (2, 1)
+        assert not np.array_equal(obs["rover_gps_position_m"][0], obs["rover_gps_position_m"][1])
+        policy = ReferencePolicy.for_env(vec_env)
+        space = vec_env.action_space
+        actions, _ = policy.predict(obs, episode_start=np.ones(2, dtype=bool))
+        for _ in range(150):  # into the takeoff and chase, where the commands are non-zero
+            assert actions.shape == (2, 4)
+            assert actions.dtype == np.float32
+            assert all(space.contains(action) for action in actions)
+            obs, _, dones, _ = vec_env.step(actions)
+            assert not dones.any()
+            actions, _ = policy.predict(obs, episode_start=dones)
+        assert len(policy.pilots) == 2
+        assert np.abs(actions).max() > 0.1
+        single, _ = policy.predict(slot(obs, 0))
+        assert single.shape == (4,)
+    finally:
+        vec_env.close()
+
+
+def test_batch_slots_match_independent_single_policies() -> None:
+    vec_env = make_vec_env(2, seed=3)
+    try:
+        obs = vec_env.reset()
+        batched = ReferencePolicy.for_env(vec_env, record_telemetry=True)
+        singles = [ReferencePolicy.for_env(vec_env), ReferencePolicy.for_env(vec_env)]
+        starts = np.ones(2, dtype=bool)
+        for _ in range(250):  # through setup, takeoff, chase and into track/descend
+            actions, _ = batched.predict(obs, episode_start=starts)
+            for index, single in enumerate(singles):
+                alone, _ = single.predict(slot(obs, index), episode_start=bool(starts[index]))
+                np.testing.assert_allclose(actions[index], alone, rtol=0, atol=1e-6)
+            obs, _, starts, _ = vec_env.step(actions)
+        phases = [batched.history[index][-1]["phase"] for index in range(2)]
+        assert set(phases) <= {"track", "descend"}
+        # The two slots saw different episodes and so commanded different actions.
+        assert not np.allclose(actions[0], actions[1])
+    finally:
+        vec_env.close()
+
+
+# -- episode_start resets a slot -----------------------------------------------------------
+def test_episode_start_resets_the_slot_like_a_new_policy(env: gym.Env) -> None:
+    used = ReferencePolicy.for_env(env)
+    steps, info, _ = run_episode(env, used, seed=1, max_steps=100)
+    assert steps == 100 and "outcome" not in info
+    assert used.pilots[0].context.phase in {"chase", "track", "descend"}
+    fresh = ReferencePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    for step in range(250):  # long enough for the MPC (track) to run after the reset
+        action, _ = used.predict(obs, episode_start=step == 0)
+        expected, _ = fresh.predict(obs, episode_start=step == 0)
+        np.testing.assert_allclose(action, expected, rtol=0, atol=1e-6)
+        obs, _, terminated, _, _ = env.step(action)
+        assert not terminated
+    assert fresh.pilots[0].context.phase in {"track", "descend"}
+    assert used.pilots[0].context.phase == fresh.pilots[0].context.phase
+
+
+def test_reset_method_clears_a_slot(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env)
+    run_episode(env, policy, seed=0, max_steps=120)
+    assert policy.pilots[0].context.took_off
+    policy.reset(0)
+    context = policy.pilots[0].context
+    assert (context.phase, context.took_off, context.vision_active) == ("setup", False, False)
+    assert policy.pilots[0].relative_m is None
+
+
+# -- telemetry and the phase sequence ------------------------------------------------------
+def test_telemetry_and_phase_sequence(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env, record_telemetry=True)
+    run_episode(env, policy, seed=0, max_steps=400)  # 20 s at 20 Hz (or until it ends)
+    history = policy.history[0]
+    assert len(history) > 100
+    for record in history:
+        assert set(TELEMETRY_KEYS) <= set(record)
+        assert record["allowed_error_m"] >= 0.2
+        assert np.asarray(record["ekf_state"]).ndim == 1
+        uses_mpc = record["phase"] in {"track", "descend", "touchdown"}
+        assert (record["mpc_predicted_relative_m"] is not None) is uses_mpc
+        assert (record["mpc_solve_time_s"] is not None) is uses_mpc
+        if uses_mpc:
+            assert np.asarray(record["mpc_predicted_relative_m"]).shape[-1] == 2
+    phases = [record["phase"] for record in history]
+    sequence = [phase for i, phase in enumerate(phases) if i == 0 or phase != phases[i - 1]]
+    assert sequence[:4] == ["setup", "takeoff", "chase", "track"]
+    assert sequence[4:] in ([], ["descend"], ["descend", "touchdown"])
+    assert "abort" not in phases
+
+
+def test_sixty_steps_arm_and_climb(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    assert obs["autopilot_armed"][0] == 0.0
+    sim = env.unwrapped._sim  # the test may read truth; the policy never does
+    heights = []
+    for step in range(60):
+        action, _ = policy.predict(obs, episode_start=step == 0)
+        obs, _, terminated, truncated, _ = env.step(action)
+        assert not (terminated or truncated)
+        heights.append(sim.drone_position_m[2])
+    assert obs["autopilot_armed"][0] == 1.0
+    assert obs["autopilot_mode"][1] == 1.0  # OFFBOARD
+    assert heights[-1] > 2.0
+    assert heights[-1] > heights[40] > heights[20] > heights[0]
+    assert obs["drone_velocity_mps"][2] > 0.2  # still climbing toward 4 m
+
+
+# -- the policy never reads truth ----------------------------------------------------------
+def test_controllers_source_never_touches_the_simulator_or_truth_keys() -> None:
+    sources = {path.name: path.read_text() for path in sorted(CONTROLLERS_DIR.glob("*.py"))}
+    assert "reference_policy.py" in sources and len(sources) >= 6
+    forbidden = [r"\b_sim\b", r"\bSimulation\b", r"\bpybullet\b", r"uav_land_env\.sim\b",
+                 r"uav_land_env\.env\b", r"uav_land_env\.sensors\b",
+                 r"obs_mode\s*=\s*['\"]state['\"]"]
+    for key in TRUTH_ONLY_KEYS:  # indexing an observation by a truth-only key
+        forbidden.append(rf"\[\s*['\"]{key}['\"]\s*\]")
+        forbidden.append(rf"\.get\(\s*['\"]{key}['\"]")
+    assert "relative_position_m" in TRUTH_ONLY_KEYS
+    hits = [(name, pattern) for name, text in sources.items() for pattern in forbidden
+            if re.search(pattern, text)]
+    assert hits == []
+
+
+class _KeyRecorder(dict):
+    """An observation dict that remembers which keys were read."""
+
+    read: set[str] = set()
+
+    def __getitem__(self, key: str) -> Any:
+        _KeyRecorder.read.add(key)
+        return super().__getitem__(key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        _KeyRecorder.read.add(key)
+        return super().get(key, default)
+
+
+def _reachable(root: object) -> Iterator[object]:
+    """Objects reachable from ``root`` through attributes and containers (no classes)."""
+    seen: set[int] = set()
+    stack = [root]
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen or isinstance(obj, (type, str, bytes, int, float, np.ndarray)):
+            continue
+        seen.add(id(obj))
+        yield obj
+        if isinstance(obj, dict):
+            stack.extend(obj.keys())
+            stack.extend(obj.values())
+        elif isinstance(obj, (list, tuple, set, frozenset)):
+            stack.extend(obj)
+        elif hasattr(obj, "__dict__") and not callable(obj):
+            stack.extend(vars(obj).values())
+
+
+def test_policy_reads_only_sensor_keys_and_holds_no_env(env: gym.Env) -> None:
+    from uav_land_env.sim.simulation import Simulation
+
+    policy = ReferencePolicy.for_env(env, record_telemetry=True)
+    obs, _ = env.reset(seed=0)
+    _KeyRecorder.read = set()
+    for step in range(200):
+        action, _ = policy.predict(_KeyRecorder(obs), episode_start=step == 0)
+        obs, *_ = env.step(action)
+    assert policy.history[0][-1]["phase"] in {"track", "descend"}
+    assert _KeyRecorder.read <= SENSOR_KEYS
+    assert {"tag_position_m", "tag_age_s", "rover_gps_position_m"} <= _KeyRecorder.read
+    held = [type(obj).__name__ for obj in _reachable(policy)
+            if isinstance(obj, (gym.Env, Simulation))]
+    assert held == []
+
+
+# -- slow: full landings -------------------------------------------------------------------
+@pytest.mark.slow
+def test_seed_straight_episode_lands_on_the_tag(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env)
+    steps, info, _ = run_episode(env, policy, seed=0, max_steps=2400)
+    assert info["outcome"] == "landed"
+    assert info["is_success"]
+    assert info["touchdown_error_m"] < 0.05
+    assert steps < 2400
+
+
+@pytest.mark.slow
+def test_evaluate_policy_drives_the_reference_policy(env: gym.Env) -> None:
+    evaluation = pytest.importorskip(
+        "stable_baselines3.common.evaluation",
+        reason="needs stable-baselines3 (pip install 'uav-land-bench[rl]')",
+    )
+    # The same episode run by hand, for the numbers evaluate_policy must reproduce.
+    expected_steps, expected_info, expected_return = run_episode(
+        env, ReferencePolicy.for_env(env), seed=0, max_steps=2400
+    )
+    assert expected_info["outcome"] == "landed"
+
+    vec_env = make_vec_env(1, seed=0, monitor=True)
+    policy = ReferencePolicy.for_env(vec_env)
+    # Dirty the slot first (100 steps of another episode): episode_start must reset it.
+    run_episode(env, policy, seed=1, max_steps=100)
+    assert policy.pilots[0].context.took_off
+    starts: list[np.ndarray] = []
+    outcomes: list[str] = []
+    original_predict = policy.predict
+
+    def recording_predict(observation: Any, state: Any = None, episode_start: Any = None,
+                          deterministic: bool = True) -> tuple[np.ndarray, None]:
+        starts.append(np.array(episode_start, dtype=bool))
+        return original_predict(observation, state, episode_start, deterministic)
+
+    def collect(local_vars: dict[str, Any], _globals: dict[str, Any]) -> None:
+        if local_vars["done"]:
+            outcomes.append(local_vars["info"].get("outcome"))
+
+    policy.predict = recording_predict  # type: ignore[method-assign]
+    try:
+        rewards, lengths = evaluation.evaluate_policy(
+            policy, vec_env, n_eval_episodes=1, deterministic=True,
+            return_episode_rewards=True, callback=collect,
+        )
+    finally:
+        vec_env.close()
+    assert starts[0].tolist() == [True]
+    assert not any(start.any() for start in starts[1:])
+    assert outcomes == ["landed"]
+    assert lengths == [expected_steps]
+    assert rewards[0] == pytest.approx(expected_return, rel=1e-5)
