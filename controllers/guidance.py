@@ -144,7 +144,7 @@ def descent_velocity_mps(
     descend = -config.descent_rate_mps if inside else 0.0
     # Near the gate, hold it (climbing back if the descent overshot it); the feet must not
     # brush the pad before the touchdown is committed.
-    if height_m >= gate_m:
+    if height_m >= gate_m - 1e-9:  # tolerance: 0.2 + 0.1 is 0.30000000000000004
         return descend, inside
     hold = config.altitude_gain_per_s * (gate_m - height_m)
     return max(descend, min(hold, config.max_climb_mps)), inside

@@ -8,12 +8,12 @@ touchdown detector ends the episode when the feet settle on the pad).
 
 Shape (guards ahead of tasks, re-evaluated every tick, as in py_trees' eternal guard)::
 
-    Mission (Sequence, memory=False)
-    ├── SetupOffboard            armed and OFFBOARD?           else RUNNING (stream setpoints)
-    ├── Takeoff                  |z - target| < 0.3 m, latched else RUNNING
-    └── Fly (Selector, memory=False)
+    Mission (Selector, memory=False)
         ├── Healthy (Sequence, memory=False)
-        │   ├── IsBatteryHealthy     battery > 15 % (a failure latches the abort)
+        │   ├── IsBatteryHealthy     battery > 15 % (a failure latches the abort), guarding
+        │   │                        every phase, take-off included
+        │   ├── SetupOffboard        armed and OFFBOARD?           else RUNNING
+        │   ├── Takeoff              |z - target| < 0.3 m, latched else RUNNING
         │   └── TrackOrSearch (Selector, memory=False)
         │       ├── Vision (Sequence, memory=False)
         │       │   ├── IsTagVisible         seen within vision_timeout, or within
@@ -214,12 +214,11 @@ def create_mission_tree(
         "TrackOrSearch", memory=False, children=[vision, leaf(SearchChase)]
     )
     healthy = py_trees.composites.Sequence(
-        "Healthy", memory=False, children=[leaf(IsBatteryHealthy), track_or_search]
+        "Healthy", memory=False,
+        children=[leaf(IsBatteryHealthy), leaf(SetupOffboard), leaf(Takeoff), track_or_search],
     )
-    fly = py_trees.composites.Selector("Fly", memory=False,
-                                       children=[healthy, leaf(AbortMission)])
-    return py_trees.composites.Sequence(
-        "Mission", memory=False, children=[leaf(SetupOffboard), leaf(Takeoff), fly]
+    return py_trees.composites.Selector(
+        "Mission", memory=False, children=[healthy, leaf(AbortMission)]
     )
 
 

@@ -113,6 +113,7 @@ class ReferencePolicyConfig:
     )
     footprint_fraction: float = 0.8
     touchdown_loss_timeout_s: float = 0.3
+    touchdown_commit_max_age_s: float = 0.1
     # Wheel odometry into the tag filter (variance, or None for off). Off by default: at
     # 0.3 m/s noise it made the feed-forward jitter (seed_straight median 0.8 -> 3 cm)
     # for less than the acceleration PSD above gains on braking rovers.
@@ -245,9 +246,14 @@ class ReferencePilot:
         inside = tag_age_s <= self.config.mission.vision_timeout_s and aim_error < allowed
         c.tracking_stable_s = c.tracking_stable_s + dt if inside else 0.0
         recently_seen = tag_age_s <= self.config.mission.vision_timeout_s
-        c.touchdown_ready = recently_seen and touchdown_ready(g, error, height)
+        # Commit only on a fresh detection: a dead-reckoned error can look small while the
+        # pad has braked away. A commitment is revoked once the tag has been out of view
+        # longer than touchdown_loss_timeout_s before contact (both use the same clock, so
+        # the two can never hold at once).
+        fresh = tag_age_s <= self.config.touchdown_commit_max_age_s
+        c.touchdown_ready = fresh and touchdown_ready(g, error, height)
         c.touchdown_lost = (tag_age_s > self.config.touchdown_loss_timeout_s
-                            and height > g.touchdown_height_m + 0.03)
+                            and height > g.touchdown_height_m + g.contact_margin_m)
         self.tree.tick_once()
         phase = c.phase
 
@@ -278,7 +284,9 @@ class ReferencePilot:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, height)
-            elif height > g.touchdown_height_m + g.contact_margin_m:
+            elif height > g.touchdown_height_m + g.contact_margin_m or not recently_seen:
+                # Press only on a contact that vision confirms; a dead-reckoned height
+                # says nothing about whether the pad is still under the feet.
                 vz, descending = -g.touchdown_speed_mps, True
             else:
                 # Feet on the pad: press down so that the rotors hand the weight to the
@@ -335,14 +343,13 @@ class ReferencePolicy:
     def for_env(cls, env: Any, config: ReferencePolicyConfig | None = None,
                 record_telemetry: bool = False) -> ReferencePolicy:
         """Build from an env (gymnasium env, wrapped or not, or an SB3 ``VecEnv``)."""
-        if hasattr(env, "get_attr") and hasattr(env, "num_envs"):
+        if hasattr(env, "get_attr") and hasattr(env, "num_envs"):  # an SB3 VecEnv
             env_config = env.get_attr("config")[0]
+            obs_mode = env.get_attr("obs_mode")[0]
         else:
-            env_config = getattr(env, "unwrapped", env).config
-        obs_mode = None
-        unwrapped = getattr(env, "unwrapped", None)
-        if unwrapped is not None and hasattr(unwrapped, "obs_mode"):
-            obs_mode = unwrapped.obs_mode
+            unwrapped = getattr(env, "unwrapped", env)
+            env_config = unwrapped.config
+            obs_mode = getattr(unwrapped, "obs_mode", None)
         if obs_mode not in (None, "sensors", "rgb"):
             raise ValueError(
                 f"the reference policy needs obs_mode='sensors' (it never reads truth); this "

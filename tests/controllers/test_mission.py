@@ -12,11 +12,11 @@ import pytest
 from controllers.mission import MissionConfig, MissionContext, create_mission_tree, tick
 
 CONFIG = MissionConfig()  # target 4 m, tag_loss_timeout 2 s, vision_timeout 0.5 s
-GUARDS = ["SetupOffboard", "Takeoff", "IsBatteryHealthy", "IsTagVisible"]
+GUARDS = ["IsBatteryHealthy", "SetupOffboard", "Takeoff", "IsTagVisible"]
 TRACK_LEAVES = [*GUARDS, "VisionActiveMonitor"]
 CHASE_LEAVES = [*GUARDS, "SearchChase"]
 TOUCHDOWN_LEAVES = [*TRACK_LEAVES, "DisarmAndLand"]
-ABORT_LEAVES = ["SetupOffboard", "Takeoff", "IsBatteryHealthy", "AbortMission"]
+ABORT_LEAVES = ["IsBatteryHealthy", "AbortMission"]
 
 
 def airborne_tree(tag_age_s: float = 60.0) -> tuple[MissionContext, py_trees.behaviour.Behaviour]:
@@ -42,11 +42,11 @@ def test_disarmed_runs_only_setup_offboard() -> None:
     context = MissionContext()
     tree = create_mission_tree(context, CONFIG)
     for _ in range(3):
-        assert tick(tree) == ["SetupOffboard"]
+        assert tick(tree) == ["IsBatteryHealthy", "SetupOffboard"]
         assert context.phase == "setup"
     # Armed but not yet in OFFBOARD is still setup.
     context.armed = True
-    assert tick(tree) == ["SetupOffboard"]
+    assert tick(tree) == ["IsBatteryHealthy", "SetupOffboard"]
     assert context.phase == "setup"
     assert not context.took_off
 
@@ -54,12 +54,12 @@ def test_disarmed_runs_only_setup_offboard() -> None:
 def test_armed_offboard_at_low_altitude_takes_off() -> None:
     context = MissionContext(armed=True, offboard=True, altitude_m=0.2)
     tree = create_mission_tree(context, CONFIG)
-    assert tick(tree) == ["SetupOffboard", "Takeoff"]
+    assert tick(tree) == ["IsBatteryHealthy", "SetupOffboard", "Takeoff"]
     assert context.phase == "takeoff"
     assert not context.took_off
     # 0.31 m short of the 4 m target is outside the 0.3 m tolerance: still climbing.
     context.altitude_m = 3.69
-    assert tick(tree) == ["SetupOffboard", "Takeoff"]
+    assert tick(tree) == ["IsBatteryHealthy", "SetupOffboard", "Takeoff"]
     assert context.phase == "takeoff"
     assert not context.took_off
 
@@ -283,7 +283,7 @@ def test_two_trees_do_not_share_state() -> None:
     assert not second.abort and not first.landing
     # A third tree starts from scratch.
     third = MissionContext()
-    assert tick(create_mission_tree(third, CONFIG)) == ["SetupOffboard"]
+    assert tick(create_mission_tree(third, CONFIG)) == ["IsBatteryHealthy", "SetupOffboard"]
     assert third.phase == "setup"
     # Nothing went through py_trees' global blackboard.
     assert dict(py_trees.blackboard.Blackboard.storage) == blackboard_before
@@ -302,3 +302,10 @@ def test_two_trees_do_not_share_state() -> None:
 def test_mission_config_rejects_bad_values(field: str, value: float, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         MissionConfig(**{field: value})
+
+
+def test_low_battery_aborts_even_during_takeoff():
+    context = MissionContext(armed=True, offboard=True, altitude_m=1.0, battery_soc=0.05)
+    tree = create_mission_tree(context, CONFIG)
+    assert tick(tree) == ABORT_LEAVES
+    assert context.phase == "abort" and context.abort

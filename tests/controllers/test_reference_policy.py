@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import uav_land_env  # noqa: F401  (registers MovingPadLanding-v0)
-from controllers.reference_policy import ReferencePolicy
+from controllers.reference_policy import Calibration, ReferencePolicy
 from uav_land_env.observations import OBSERVATION_LAYOUTS
 
 ENV_ID = "MovingPadLanding-v0"
@@ -104,11 +104,6 @@ def test_predict_rejects_a_non_sensors_observation(env: gym.Env) -> None:
         policy.predict(np.zeros(40, dtype=np.float32))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known bug: for_env reads obs_mode from env.unwrapped, which a VecEnv lacks, so a "
-    "VecEnv of obs_mode='state' envs is accepted (predict still rejects its observations)",
-)
 def test_for_env_rejects_a_state_vec_env() -> None:
     vec_env_module = pytest.importorskip("stable_baselines3.common.vec_env")
     vec_env = vec_env_module.DummyVecEnv([lambda: gym.make(ENV_ID, obs_mode="state")])
@@ -123,7 +118,7 @@ def test_predict_rejects_a_state_vec_env_observation() -> None:
     vec_env_module = pytest.importorskip("stable_baselines3.common.vec_env")
     vec_env = vec_env_module.DummyVecEnv([lambda: gym.make(ENV_ID, obs_mode="state")])
     try:
-        policy = ReferencePolicy.for_env(vec_env)  # see the xfail above
+        policy = ReferencePolicy(Calibration.from_config(vec_env.get_attr("config")[0]))
         with pytest.raises(ValueError, match=r"'sensors' observation dict.*relative_position_m"):
             policy.predict(vec_env.reset(), episode_start=np.ones(1, dtype=bool))
     finally:
