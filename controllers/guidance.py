@@ -36,7 +36,19 @@ from uav_land_env.validation import check_positive, check_range
 
 @dataclass(frozen=True)
 class GuidanceConfig:
-    """Parameters of the guidance laws (reference values where the seed had one)."""
+    """Parameters of the guidance laws (reference values where the seed had one).
+
+    Departures from the seed, each measured with ``benchmarks/landing_quality.py``:
+
+    * ``lookahead_gain`` 0 (seed 0.5): the MPC already feeds the tag velocity forward, so
+      aiming ``v t_la`` ahead of the tag only biased the touchdown point (seed_straight
+      median 3-5 cm with it, about 1 cm without). Set 0.5 to get the seed's aim point.
+    * ``touchdown_max_error_m`` 0.05 (seed 0.15), with the descent holding at the gate
+      height until it is met.
+    * ``correction_speed_*``, ``reacquire_climb_mps``, ``contact_press_speed_mps``: a
+      correction-speed cap near the pad, a climb to re-acquire a lost tag, and pressing the
+      feet on the pad after contact (the seed's PX4 LAND + disarm did the latter).
+    """
 
     target_altitude_m: float = 4.0
     altitude_gain_per_s: float = 1.0
