@@ -12,19 +12,52 @@ and the rover is a heavy kinematic body whose pose and velocity are imposed ever
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import functools
 import math
+import os
+import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
-from uav_land_env.sensors.tag_bundle import (
+@contextlib.contextmanager
+def _quiet_native_output() -> Iterator[None]:
+    """Silence what PyBullet's C code prints on import and connect ("argv[0]=", the build
+    time): it lands in the middle of progress bars and CLI tables."""
+    streams = []
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            streams.append(stream.fileno())
+            stream.flush()
+        except (AttributeError, OSError, ValueError):  # no real file behind it
+            pass
+    saved = [os.dup(fd) for fd in streams]
+    try:
+        with open(os.devnull, "w") as devnull:
+            for fd in streams:
+                os.dup2(devnull.fileno(), fd)
+            yield
+    finally:
+        # C stdio buffers what it printed; flush it into /dev/null before restoring.
+        with contextlib.suppress(Exception):
+            ctypes.CDLL(None).fflush(None)
+        for fd, copy in zip(streams, saved, strict=True):
+            os.dup2(copy, fd)
+            os.close(copy)
+
+
+with _quiet_native_output():
+    import pybullet as p  # noqa: E402
+    from pybullet_utils.bullet_client import BulletClient  # noqa: E402
+
+from uav_land_env.sensors.tag_bundle import (  # noqa: E402
     DEFAULT_ASSET_DIR,
     PAD_OBJ_FILE,
     PAD_TEXTURE_FILE,
 )
-from uav_land_env.sim.airframe import AirframeConfig
+from uav_land_env.sim.airframe import AirframeConfig  # noqa: E402
 
 PAD_THICKNESS_M = 0.01
 ROVER_MASS_KG = 400.0
@@ -58,7 +91,10 @@ class World:
         gui: bool = False,
     ) -> None:
         self.gui = gui
-        self.client = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+        # The GUI's messages (a missing display, say) must stay visible.
+        quiet = contextlib.nullcontext() if gui else _quiet_native_output()
+        with quiet:
+            self.client = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
         cid = self.client._client
         self.client_id = cid
         self.airframe = airframe
