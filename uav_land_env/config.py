@@ -27,6 +27,9 @@ from typing import Any
 import yaml
 
 from uav_land_env.sensors.camera import CameraConfig
+from uav_land_env.sensors.camera_effects import CameraEffectsConfig
+from uav_land_env.sensors.camera_sensor import PerceptionConfig
+from uav_land_env.sensors.detector import DetectorConfig
 from uav_land_env.sensors.geometric_tags import GeometricTagModelConfig
 from uav_land_env.sensors.navigation import SensorsConfig, check_rates
 from uav_land_env.sensors.tag_bundle import TagBundleConfig
@@ -202,6 +205,9 @@ class EnvConfig:
     bundle: TagBundleConfig = field(default_factory=TagBundleConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     tag_model: GeometricTagModelConfig = field(default_factory=GeometricTagModelConfig)
+    camera_effects: CameraEffectsConfig = field(default_factory=CameraEffectsConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)

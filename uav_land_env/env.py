@@ -14,6 +14,7 @@ from gymnasium import spaces
 from uav_land_env.config import EnvConfig, load_config
 from uav_land_env.frames import quat_to_rotation_matrix, rotation_matrix_to_quat
 from uav_land_env.observations import OBS_MODES, ObservationPacker
+from uav_land_env.sensors.camera_sensor import CameraSensor
 from uav_land_env.reward import REWARD_TERMS, reward_terms
 from uav_land_env.sensors.geometric_tags import GeometricTagSensor
 from uav_land_env.sensors.navigation import DroneOdometry, RoverSensors
@@ -22,7 +23,7 @@ from uav_land_env.sim.simulation import Simulation
 
 #: Registered episode length: 2400 steps = 120 s at the default 20 Hz.
 DEFAULT_MAX_EPISODE_STEPS = 2400
-TAG_SOURCES = ("geometric",)
+TAG_SOURCES = ("geometric", "render")
 ACTION_SCALES = ("physical", "normalized")
 OUTCOMES = ("landed", "crashed", "landed_off_pad", "out_of_bounds", "battery_depleted")
 
@@ -52,7 +53,9 @@ class MovingPadLandingEnv(gym.Env):
     ## Observation Space
     A ``Dict`` of float32 ``Box`` entries; ``obs_mode="sensors"`` (default) has only what
     the onboard stack has (autopilot odometry, status, battery, rover GPS/odometry/IMU
-    with their ages, the tag block); ``obs_mode="state"`` has privileged truth. The full
+    with their ages, the tag block); ``obs_mode="state"`` has privileged truth;
+    ``obs_mode="rgb"`` is ``sensors`` plus ``camera_image``, the downward camera's frame
+    (uint8, ``H x W x 1`` grey by default, ``perception.image_channels: 3`` for RGB). The full
     tables with units and frames are in :mod:`uav_land_env.observations` and
     :mod:`uav_land_env.sensors.tag_block`.
 
@@ -88,6 +91,9 @@ class MovingPadLandingEnv(gym.Env):
     ```
     ``scenario``: a name in ``configs/scenarios/`` (``seed_straight``, ``straight_fast``,
     ``circle``, ``figure8``, ``lane_change``, ``stop_and_go``, ``random``) or a YAML path.
+    ``tag_source``: ``"geometric"`` (analytic projection with a detectability and noise
+    model fitted to the real detector; fast, for RL) or ``"render"`` (the camera image is
+    rendered and OpenCV's AprilTag detector and PnP run on it).
     ``overrides``: dotted keys into :class:`~uav_land_env.config.EnvConfig`.
     ``config``: a ready :class:`EnvConfig` instead of a scenario.
     ``render_mode``: ``"rgb_array"`` (chase camera) or ``"human"`` (PyBullet GUI).
@@ -142,8 +148,16 @@ class MovingPadLandingEnv(gym.Env):
         self._tag_sensor = GeometricTagSensor(
             self.config.camera, self.config.bundle, self.config.tag_model
         )
-        self._packer = ObservationPacker(obs_mode)
+        self._packer = ObservationPacker("sensors" if obs_mode == "rgb" else obs_mode)
         self.observation_space = self._packer.space
+        self._camera: CameraSensor | None = None
+        if tag_source == "render" or obs_mode == "rgb":
+            self._camera = CameraSensor(self.config, self._sim.world.client_id)
+        if obs_mode == "rgb":
+            self.observation_space = spaces.Dict({
+                **self._packer.space.spaces,
+                "camera_image": spaces.Box(0, 255, self._camera.shape, dtype=np.uint8),
+            })
         ap = self.config.autopilot
         self._action_high = np.array(
             [ap.max_horizontal_speed_mps, ap.max_horizontal_speed_mps, ap.max_up_speed_mps,
@@ -193,6 +207,8 @@ class MovingPadLandingEnv(gym.Env):
         sim.autopilot.position_drift_ned_m = _enu_to_ned_tuple(self._odometry.drift_enu_m)
         self._rover_sensors.reset(rng, 0.0)
         self._tag_sensor.reset()
+        if self._camera is not None:
+            self._camera.reset(rng)
         self._previous_action = np.zeros(4, dtype=np.float32)
         if airborne:
             self._previous_action[:2] = velocity[:2]
@@ -310,10 +326,19 @@ class MovingPadLandingEnv(gym.Env):
             rng, position, velocity, rotation_true, rates
         )
         pad_origin, pad_rotation = sim.pad_pose()
+        image = None
+        if self._camera is not None:
+            image = self._camera.capture(
+                rng, position, rotation_true, velocity, rates, sim.rover.position_m,
+                sim.rover.yaw_rad, sim.rover.velocity_mps, float(pad_origin[2]),
+            )
         # The tag sensor runs in every mode: the reward's "tag in view" term needs it.
-        tag_block = self._tag_sensor.measure(
-            sim.time_s, rng, position, rotation_true, est_rotation, pad_origin, pad_rotation
-        )
+        if self.tag_source == "render":
+            tag_block = self._camera.measure(sim.time_s, image, est_position, est_rotation)
+        else:
+            tag_block = self._tag_sensor.measure(
+                sim.time_s, rng, position, rotation_true, est_rotation, pad_origin, pad_rotation
+            )
         self._last_tag_block = tag_block
         ap = sim.autopilot
         mode_one_hot = np.zeros(5)
@@ -349,7 +374,10 @@ class MovingPadLandingEnv(gym.Env):
                 **self._rover_sensors.observation(sim.time_s),
                 **tag_block,
             }
-        return self._packer.pack(values)
+        obs = self._packer.pack(values)
+        if self.obs_mode == "rgb":
+            obs["camera_image"] = image
+        return obs
 
     def _distance_to_landing_point(self) -> float:
         sim = self._sim

@@ -93,7 +93,8 @@ OBSERVATION_LAYOUTS: dict[str, dict[str, tuple[tuple[int, ...], float, float]]] 
     "state": {**_DRONE, **_ROVER_TRUTH, **_STATUS},
     "sensors": {**_DRONE, **_STATUS, **_ROVER_SENSORS, **TAG_BLOCK_SPACES},
 }
-OBS_MODES = tuple(OBSERVATION_LAYOUTS)
+#: ``rgb`` is the ``sensors`` layout plus the camera image (added by the env).
+OBS_MODES = (*OBSERVATION_LAYOUTS, "rgb")
 
 
 class ObservationPacker:

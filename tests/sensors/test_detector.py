@@ -188,6 +188,23 @@ def test_pose_straight_above_the_pad(detector, height_m, max_error_m):
     assert pose.reprojection_error_px < 0.5
 
 
+@pytest.mark.parametrize("height_m", [2.0, 4.0])
+def test_pose_from_a_blurred_noisy_frame(detector, height_m):
+    # Blur 0.8 px and noise 6 grey levels.  Depth is the weak axis (it rests on the apparent
+    # tag size): the analytic sensor's default depth sigma at 4 m is 6 cm.
+    rng = np.random.default_rng(7)
+    for yaw_offset in (0.5, -2.0, 2.9):
+        R_world_body = aligned(yaw_offset) @ rot("xy", rng.uniform(-0.15, 0.15, 2))
+        body = aimed_at_pad(height_m, R_world_body)
+        image = cv2.GaussianBlur(render_world(body, R_world_body), (0, 0), 0.8)
+        image = np.clip(image + rng.normal(0.0, 6.0, image.shape), 0, 255).astype(np.uint8)
+        block = detector.measure(0.0, image, body, R_world_body)
+        error = block["tag_position_m"] - true_relative(body)
+        assert np.linalg.norm(error[:2]) < 0.005 * height_m
+        assert abs(error[2]) < 0.02 * height_m
+        assert yaw_error(float(block["tag_yaw_rad"][0])) < math.radians(1.0)
+
+
 def test_id_23_is_detected_from_8_m(detector):
     for offset, yaw_offset in [((0.0, 0.0), 0.0), ((0.6, -0.4), 1.0), ((-0.5, 0.7), -2.0)]:
         body, R_world_body = above_pad(8.0, offset), aligned(yaw_offset)
@@ -215,7 +232,7 @@ def test_id_19_and_a_good_pose_just_above_the_pad(detector):
 def test_single_tag_ippe_picks_the_tilt_that_fits(detector):
     # Only id 19 is decodable from 0.3 m, here under a 20 deg roll: the flipped IPPE
     # solution fits worse, and the expected normal agrees.
-    R_world_body = aligned(2.0) @ rot("x", math.radians(20.0))
+    R_world_body = aligned() @ rot("x", math.radians(20.0))
     body = aimed_at_pad(0.3, R_world_body)
     R_camera_pad, t_camera_pad = camera_pose_of_pad(body, R_world_body)
     image = render(R_camera_pad, t_camera_pad)
@@ -284,20 +301,18 @@ def test_edge_refinement_removes_the_corner_bias():
 # -- the onboard chain -----------------------------------------------------------------------
 
 
-TILTED = [
-    (rot("x", math.radians(20.0)), (0.0, 0.7), 0.3),
-    (rot("y", math.radians(-15.0)), (-0.5, 0.0), -1.1),
-    (rot("xy", [math.radians(15.0), math.radians(18.0)]), (0.55, 0.5), 2.6),
-]
+TILTED = {
+    "roll20": rot("x", math.radians(20.0)),
+    "pitch15": rot("y", math.radians(-15.0)),
+    "roll15-pitch18": rot("xy", np.radians([15.0, 18.0])),
+}
 
 
-@pytest.mark.parametrize(
-    ("tilt", "offset", "yaw_offset"), TILTED, ids=["roll20", "pitch15", "both"]
-)
-def test_tilted_camera_reports_the_world_position(detector, tilt, offset, yaw_offset):
+@pytest.mark.parametrize("yaw_offset", [0.3, -1.1, 2.6])
+@pytest.mark.parametrize("tilt", TILTED.values(), ids=TILTED.keys())
+def test_tilted_camera_reports_the_world_position(detector, tilt, yaw_offset):
     R_world_body = aligned(yaw_offset) @ tilt
-    # Offset the drone so the pad stays near the image centre despite the tilt.
-    body = above_pad(2.0, aligned(yaw_offset)[:2, :2] @ np.array(offset))
+    body = aimed_at_pad(2.0, R_world_body)
     image = render_world(body, R_world_body)
     block = detector.measure(1.0, image, body, R_world_body)
     assert block["tag_visible"][0] == 1.0
@@ -307,25 +322,30 @@ def test_tilted_camera_reports_the_world_position(detector, tilt, offset, yaw_of
 
 
 def test_the_block_matches_the_noise_free_analytic_sensor(detector):
+    # Same frames and conventions as GeometricTagSensor: with zero pixel noise it reports
+    # the truth, and the rendered detector must agree with it.
     R_world_body = aligned(0.8) @ rot("xy", [0.2, -0.1])
-    body = above_pad(2.0, (-0.3, 0.4))
-    analytic = GeometricTagSensor(
-        CAMERA, BUNDLE, GeometricTagModelConfig(pixel_noise_px=0.0, edge_softness_px=0.0)
-    ).measure(
+    body = aimed_at_pad(2.0, R_world_body)
+    sensor = GeometricTagSensor(CAMERA, BUNDLE, GeometricTagModelConfig(pixel_noise_px=0.0))
+    analytic = sensor.measure(
         0.0, np.random.default_rng(0), body, R_world_body, R_world_body, PAD_ORIGIN, R_WORLD_PAD
     )
     rendered = detector.measure(0.0, render_world(body, R_world_body), body, R_world_body)
-    np.testing.assert_array_equal(rendered["tag_ids_seen"], analytic["tag_ids_seen"])
+    assert analytic["tag_visible"][0] == rendered["tag_visible"][0] == 1.0
     np.testing.assert_allclose(rendered["tag_position_m"], analytic["tag_position_m"], atol=0.02)
     np.testing.assert_allclose(rendered["tag_yaw_rad"], analytic["tag_yaw_rad"], atol=0.02)
+    # The pixel centre is the mean of the seen tags' pinhole corners.
+    corners_px, _ = sensor.project_tag_corners(body, R_world_body, PAD_ORIGIN, R_WORLD_PAD)
+    seen = rendered["tag_ids_seen"].astype(bool)
+    np.testing.assert_array_equal(seen, [True, True, False])
     np.testing.assert_allclose(
-        rendered["tag_pixel_center_px"], analytic["tag_pixel_center_px"], atol=0.5
+        rendered["tag_pixel_center_px"], corners_px[seen].reshape(-1, 2).mean(axis=0), atol=0.1
     )
 
 
 def test_attitude_estimate_error_rotates_the_report(detector):
     R_true = aligned(0.2) @ rot("x", math.radians(18.0))
-    body = above_pad(2.0, aligned(0.2)[:2, :2] @ np.array([0.0, 0.65]))
+    body = aimed_at_pad(2.0, R_true)
     image = render_world(body, R_true)
     R_error = rot("xyz", np.radians([1.5, -2.0, 3.0]))
     R_est = R_error @ R_true
@@ -335,8 +355,7 @@ def test_attitude_estimate_error_rotates_the_report(detector):
     np.testing.assert_allclose(
         est_block["tag_position_m"], R_error @ truth_block["tag_position_m"], atol=1e-4
     )
-    pad_x_true = R_true @ R_BODY_CAMERA @ (R_true @ R_BODY_CAMERA).T @ R_WORLD_PAD[:, 0]
-    rotated_x = R_error @ pad_x_true
+    rotated_x = R_error @ R_WORLD_PAD[:, 0]
     assert yaw_error(
         float(est_block["tag_yaw_rad"][0]), math.atan2(rotated_x[1], rotated_x[0])
     ) < math.radians(2.0)
@@ -385,6 +404,51 @@ def test_frames_without_the_bundle_give_a_clean_empty_block(detector):
         assert_not_visible(block)
         assert detector.detect(image).n_tags == 0, name
     assert detector.last_detection_time_s is None
+
+
+def clutter(rng: np.random.Generator) -> np.ndarray:
+    """Random rectangles and bundle markers, some rotated, scaled or cut by the border."""
+    image = np.full((CAMERA.height_px, CAMERA.width_px), rng.integers(0, 256), dtype=np.uint8)
+    for _ in range(rng.integers(1, 12)):
+        x, y = rng.integers(-80, 640), rng.integers(-80, 480)
+        w, h = rng.integers(2, 200, size=2)
+        cv2.rectangle(image, (int(x), int(y)), (int(x + w), int(y + h)), int(rng.integers(256)), -1)
+    for _ in range(rng.integers(0, 3)):
+        side = int(rng.integers(8, 160))
+        marker = cv2.copyMakeBorder(
+            _marker(int(rng.choice(BUNDLE.tag_ids)), side),
+            4,
+            4,
+            4,
+            4,
+            cv2.BORDER_CONSTANT,
+            value=255,
+        )
+        center = rng.uniform([-50, -50], [690, 530])
+        M = cv2.getRotationMatrix2D(
+            (marker.shape[1] / 2, marker.shape[0] / 2), rng.uniform(0, 360), 1
+        )
+        M[:, 2] += center - [marker.shape[1] / 2, marker.shape[0] / 2]
+        cv2.warpAffine(marker, M, (640, 480), dst=image, borderMode=cv2.BORDER_TRANSPARENT)
+    if rng.random() < 0.5:
+        noise = rng.normal(0.0, rng.uniform(1, 60), image.shape)
+        image = np.clip(image + noise, 0, 255).astype(np.uint8)
+    return image
+
+
+def test_random_frames_never_raise_and_stay_in_bounds(detector):
+    rng = np.random.default_rng(11)
+    R_world_body = aligned() @ rot("xy", [0.1, -0.2])
+    visible = 0
+    for step in range(40):
+        block = detector.measure(0.05 * step, clutter(rng), above_pad(3.0), R_world_body)
+        for key, (shape, low, high) in TAG_BLOCK_SPACES.items():
+            assert block[key].shape == shape
+            assert np.all(np.isfinite(block[key]))
+            assert np.all(block[key] >= np.float32(low)) and np.all(block[key] <= np.float32(high))
+        visible += int(block["tag_visible"][0])
+    # A flat marker seen head-on is a valid bundle detection; some frames must have one.
+    assert 0 < visible < 40
 
 
 def test_foreign_and_duplicate_ids_are_ignored(detector):
@@ -474,7 +538,9 @@ def distort(image_with_margin: np.ndarray, k1: float, k2: float, margin_px: int)
     )
     distorted = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
     K = CAMERA.intrinsics_matrix()
-    ideal = cv2.undistortPoints(distorted, K, np.array([k1, k2, 0.0, 0.0]), P=K).reshape(
+    converge = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    dist = np.array([k1, k2, 0.0, 0.0])
+    ideal = cv2.undistortPoints(distorted, K, dist, P=K, criteria=converge).reshape(
         CAMERA.height_px, CAMERA.width_px, 2
     )
     return cv2.remap(

@@ -22,7 +22,7 @@ from uav_land_env.sensors.tag_bundle import TagBundleConfig
 PAD_ORIGIN = np.array([5.0, 5.0, 0.36])
 PAD_YAW = 0.4
 R_WORLD_PAD = Rotation.from_euler("z", PAD_YAW).as_matrix()
-EXACT = GeometricTagModelConfig(pixel_noise_px=0.0, edge_softness_px=0.0)
+EXACT = GeometricTagModelConfig(pixel_noise_px=0.0, edge_softness_px=(0.0, 0.0, 0.0))
 
 
 def rot(seq: str, angles) -> np.ndarray:
@@ -110,7 +110,7 @@ def test_out_of_view_pad_gives_an_empty_block_and_a_growing_age():
 
 def test_a_tag_inside_the_margin_is_not_detected():
     camera = CameraConfig()
-    model = GeometricTagModelConfig(edge_softness_px=0.0)
+    model = GeometricTagModelConfig(edge_softness_px=(0.0, 0.0, 0.0))
     sensor = GeometricTagSensor(camera, model=model)
     height = 2.0
     uv, _ = sensor.project_tag_corners(above_pad(height), aligned(), PAD_ORIGIN, R_WORLD_PAD)
@@ -215,9 +215,9 @@ def test_noise_follows_the_documented_model_for_one_tag():
     positions, yaws = reports(sensor, position, 3000)
     distance = 8.0 - 0.10
     sigma_over_f = model.pixel_noise_px / camera.fx_px
-    lateral = model.lateral_noise_gain * distance * sigma_over_f
-    depth = model.depth_noise_gain * distance**2 * sigma_over_f / 0.40
-    yaw = model.yaw_noise_gain * distance * sigma_over_f / 0.40
+    lateral = model.lateral_noise_gain[0] * distance * sigma_over_f  # id 23 alone
+    depth = model.depth_noise_gain[0] * distance**2 * sigma_over_f / 0.40
+    yaw = model.yaw_noise_gain[0] * distance * sigma_over_f / 0.40
     std = positions.std(axis=0)
     assert std[0] == pytest.approx(lateral, rel=0.15)
     assert std[1] == pytest.approx(lateral, rel=0.15)
@@ -298,10 +298,11 @@ def test_blocks_match_the_declared_spaces():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"max_viewing_angle_rad": 1.6}, "max_viewing_angle_rad"),
+        ({"max_viewing_angle_rad": (1.6, 1.0, 1.0)}, "max_viewing_angle_rad"),
         ({"pixel_noise_px": -0.1}, "pixel_noise_px"),
-        ({"edge_softness_px": -1.0}, "edge_softness_px"),
-        ({"depth_noise_gain": -1.0}, "depth_noise_gain"),
+        ({"edge_softness_px": (1.0, -1.0, 1.0)}, "edge_softness_px"),
+        ({"depth_noise_gain": (-1.0, 1.0, 1.0)}, "depth_noise_gain"),
+        ({"min_edge_px": (10.0, 10.0)}, "min_edge_px"),
     ],
 )
 def test_invalid_model_configuration_names_the_field(kwargs, match):

@@ -17,7 +17,10 @@ OpenCV's radial model on normalised coordinates ``(x, y) = ((u - cx) / fx, (v - 
 of the ideal image: ``x_d = x (1 + k1 r^2 + k2 r^4)``, the same for ``y``.  The distorted
 image keeps the intrinsics ``K`` of ``CameraConfig``; a detector on it must either pass
 ``distortion_coefficients(config)`` to ``cv2.solvePnP`` / ``cv2.undistortPoints`` or map its
-corners back with ``undistort_points`` before using the ideal ``K``.
+corners back with ``undistort_points`` before using the ideal ``K``.  ``cv2.undistortPoints``
+runs a fixed 5 iterations unless given ``criteria``: fine for mild lenses (5e-3 px at the
+corners for k1 = -0.04), but 38 px off at the corners for (k1, k2) = (-0.25, 0.06) on the
+default 100-degree camera; ``undistort_points`` iterates to convergence.
 
 Barrel distortion (``k1 < 0``) shows more of the scene than the ideal image: the corners of
 the distorted image look beyond the ideal image's edges.  Render the ideal image with a
@@ -326,14 +329,13 @@ def apply_effects(
 
     if exposure.gain == 1.0 and exposure.offset_grey == 0.0 and config.noise_sigma == 0.0:
         return np.ascontiguousarray(out) if out is not image else image.copy()
-    values = out.astype(np.float32)
-    if exposure.gain != 1.0 or exposure.offset_grey != 0.0:
-        values = values * np.float32(exposure.gain) + np.float32(exposure.offset_grey)
+    # One saturating pass: round(gain * image + sigma * noise + offset), clipped to uint8.
     if config.noise_sigma > 0.0:
-        noise = rng.standard_normal(values.shape, dtype=np.float32)
-        values += np.float32(config.noise_sigma) * noise
-    np.clip(np.rint(values, out=values), 0.0, 255.0, out=values)
-    return values.astype(np.uint8)
+        noise = rng.standard_normal(out.shape, dtype=np.float32)
+        return cv2.addWeighted(
+            out, exposure.gain, noise, config.noise_sigma, exposure.offset_grey, dtype=cv2.CV_8U
+        )
+    return cv2.addWeighted(out, exposure.gain, out, 0.0, exposure.offset_grey)
 
 
 def _margin_of(image: np.ndarray, camera: CameraConfig) -> int:

@@ -2,13 +2,18 @@
 
 Pipeline per camera frame (``BundleDetector.measure``):
 
-1. ``detect``: ``cv2.aruco.ArucoDetector`` with ``DICT_APRILTAG_36h11`` finds markers;
-   ids outside the bundle are dropped, and so is every copy of an id seen more than once
-   (one of them is not our tag, and nothing says which).  Corners keep OpenCV's ArUco order,
-   the order of ``TagBundleConfig.tag_corners_pad_m()``.  With distortion configured the
-   corners are also undistorted to ideal pinhole pixels of ``CameraConfig``'s intrinsics.
-2. ``estimate_pose``: ONE PnP over the corners of every detected bundle tag, object points
-   from ``tag_corners_pad_m()``.  The tag with the largest image area is solved with
+1. ``detect``: ``cv2.aruco.ArucoDetector`` with ``DICT_APRILTAG_36h11`` finds markers
+   (corners refined with ``CORNER_REFINE_SUBPIX``); ids outside the bundle are dropped, and
+   so is every copy of an id seen more than once (one of them is not our tag, and nothing
+   says which).  ``refine_corners_by_edges`` then re-fits each marker's four edges as lines
+   and intersects them: SUBPIX leaves the outer corners of a black square about 0.2 px
+   inside it (0.45 px RMS on synthetic views), the edge fit about 0.1 px, which halves the
+   range error.  Corners keep OpenCV's ArUco order, the order of
+   ``TagBundleConfig.tag_corners_pad_m()``.  With distortion configured the corners are
+   also undistorted to ideal pinhole pixels of ``CameraConfig``'s intrinsics.
+2. ``estimate_pose``: ONE PnP over the corners of the detected bundle tags (object points
+   from ``tag_corners_pad_m()``), leaving out tags below ``pose_min_edge_px`` while a larger
+   one is in view.  The tag with the largest image area is solved with
    ``SOLVEPNP_IPPE_SQUARE``, which returns the two poses a planar square cannot tell apart;
    with two or more tags each of them seeds ``SOLVEPNP_ITERATIVE`` (Levenberg-Marquardt)
    over all corners.  Of the candidates whose pad faces the camera, the one with the lowest
@@ -19,6 +24,11 @@ Pipeline per camera frame (``BundleDetector.measure``):
 3. The camera-frame pose goes through the onboard chain of ``GeometricTagSensor``: camera
    to body with ``R_BODY_CAMERA`` and the mount offset, body to world with the ESTIMATED
    attitude, giving the tag observation block of ``tag_block``.
+
+A single tag far away fixes its own tilt poorly (at 6 m an 8 deg tilt moves the corners of
+the 18 px id 23 by 0.1 px); the 0.3 m lever arm from id 23 to the bundle origin turns that
+into centimetres, mostly vertical.  The horizontal position, which the landing controller
+uses, stays within a few centimetres.
 
 IPPE_SQUARE frame
 -----------------
@@ -69,6 +79,7 @@ _SEARCH_HALF_WIDTH_CELLS = 0.9
 _SEARCH_HALF_WIDTH_PX = (1.5, 4.0)
 _MIN_EDGE_STEP = 10.0
 _MIN_EDGE_POINTS = 4
+_UNDISTORT_ITERATIONS = 20
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -163,8 +174,8 @@ class DetectorConfig:
     """Detection and pose-fit parameters of the rendered-image tag detector.
 
     Defaults are tuned on synthetic 640x480 views of the default pad (100 deg FOV): id 23
-    (0.40 m, about 14 px) is found from 8 m, and 10-12 px tags about half the time or
-    better.  They take well under a millisecond per frame with a tag in view.
+    (0.40 m, about 14 px) is found from 8 m, a 10 px tag about 2 times in 3 and a 12 px
+    one almost always.  Detection plus PnP takes 1-2 ms per frame on one CPU core.
 
     Attributes:
         min_marker_edge_px: Smallest marker edge (black square) considered, pixels; sets
@@ -197,7 +208,9 @@ class DetectorConfig:
         radial_distortion: ``(k1, k2)`` of the renderer's radial distortion, or None for a
             pinhole image (module docstring).
         corner_offset_px: Subtracted from every detected corner, (u, v) pixels: a renderer's
-            systematic offset (PyBullet's ER_TINY_RENDERER is about (+0.5, -0.5)).
+            systematic offset (PyBullet's ER_TINY_RENDERER draws about (+0.5, -0.5) off
+            with a field-of-view projection matrix; ``renderer.PyBulletCameraRenderer``
+            already compensates it, so leave this at zero there).
     """
 
     min_marker_edge_px: float = 6.0
@@ -349,11 +362,7 @@ class BundleDetector:
         self._aruco = cv2.aruco.ArucoDetector(dictionary, self.config.aruco_parameters(self.camera))
         self._index_of_id = {tag_id: k for k, tag_id in enumerate(self.bundle.tag_ids)}
         self._K = self.camera.intrinsics_matrix()
-        self._distortion = (
-            None
-            if self.config.radial_distortion is None
-            else np.array([*self.config.radial_distortion, 0.0, 0.0])
-        )
+        self._distortion = self.config.radial_distortion
         self._corner_offset_px = np.array(self.config.corner_offset_px)
         self._corners_pad_m = self.bundle.tag_corners_pad_m()
         self._centers_pad_m = self.bundle.tag_centers_pad_m()
@@ -416,9 +425,12 @@ class BundleDetector:
             if tag_id in self._index_of_id:
                 found.setdefault(tag_id, []).append(tag_corners.reshape(4, 2))
         unique = sorted(
-            (self._index_of_id[tag_id], copies[0])
-            for tag_id, copies in found.items()
-            if len(copies) == 1
+            (
+                (self._index_of_id[tag_id], copies[0])
+                for tag_id, copies in found.items()
+                if len(copies) == 1
+            ),
+            key=lambda item: item[0],
         )
         if not unique:
             return _empty_detection()
@@ -427,18 +439,35 @@ class BundleDetector:
         if self.config.edge_refinement:
             corners_px = refine_corners_by_edges(grey, corners_px)
         corners_px -= self._corner_offset_px
-        if self._distortion is None:
-            ideal = corners_px.copy()
-        else:
-            try:
-                ideal = cv2.undistortPoints(
-                    corners_px.reshape(-1, 1, 2), self._K, self._distortion, P=self._K
-                ).reshape(-1, 4, 2)
-            except cv2.error:
-                return _empty_detection()
+        ideal = corners_px.copy() if self._distortion is None else self._undistort(corners_px)
+        valid = np.all(np.isfinite(ideal), axis=(1, 2))
+        if not np.any(valid):
+            return _empty_detection()
+        indices, corners_px, ideal = indices[valid], corners_px[valid], ideal[valid]
         return Detection(
             tuple(self.bundle.tag_ids[k] for k in indices.tolist()), indices, corners_px, ideal
         )
+
+    def _undistort(self, corners_px: np.ndarray) -> np.ndarray:
+        """Ideal pixels of distorted ones: Newton's method on the radius (NaN past the fold).
+
+        ``cv2.undistortPoints`` runs 5 fixed-point steps by default, which leaves pixels of
+        error in the image corners for ``|k1|`` around 0.1.
+        """
+        k1, k2 = self.config.radial_distortion
+        centre = np.array([self.camera.cx_px, self.camera.cy_px])
+        focal = np.array([self.camera.fx_px, self.camera.fy_px])
+        xy = (corners_px - centre) / focal
+        r_distorted = np.hypot(xy[..., 0], xy[..., 1])
+        r = r_distorted.copy()
+        for _ in range(_UNDISTORT_ITERATIONS):
+            r2 = r * r
+            residual = r * (1.0 + k1 * r2 + k2 * r2 * r2) - r_distorted
+            slope = 1.0 + 3.0 * k1 * r2 + 5.0 * k2 * r2 * r2
+            # Past the fold of the lens curve (slope <= 0) no ideal point maps here.
+            r = np.where(slope > 0.0, r - residual / np.maximum(slope, 1e-12), np.nan)
+        scale = r / np.maximum(r_distorted, 1e-12)
+        return xy * scale[..., None] * focal + centre
 
     # -- pose ------------------------------------------------------------------------------
 
@@ -510,7 +539,7 @@ class BundleDetector:
             if len(bundle_indices) >= 2:
                 refined = []
                 for rvec, tvec in candidates:
-                    _, rvecs, tvecs, _ = cv2.solvePnPGeneric(
+                    n_solutions, rvecs, tvecs, _ = cv2.solvePnPGeneric(
                         object_m,
                         image_px,
                         self._K,
@@ -520,7 +549,8 @@ class BundleDetector:
                         rvec=rvec.copy(),
                         tvec=tvec.copy(),
                     )
-                    refined.append((rvecs[0], tvecs[0]))
+                    if n_solutions:
+                        refined.append((rvecs[0], tvecs[0]))
                 candidates = refined
             scored = []
             for rvec, tvec in candidates:

@@ -59,19 +59,25 @@ import numpy as np
 from uav_land_env.sensors.camera import CameraConfig
 from uav_land_env.sensors.tag_block import MAX_AGE_S, N_BUNDLE_TAGS, empty_tag_block, make_tag_block
 from uav_land_env.sensors.tag_bundle import TagBundleConfig
-from uav_land_env.validation import check_non_negative, check_range
+from uav_land_env.validation import check_range, check_vector
 
 # Layout of the standard normals drawn per call (see the module docstring).
 _LATERAL_X, _LATERAL_Y, _DEPTH, _YAW = 0, 1, 2, 3
 _CORNER_NOISE_START = 4
 
 
+PerTag = tuple[float, float, float]
+
+
 @dataclass(frozen=True)
 class GeometricTagModelConfig:
-    """Detection and noise parameters of the analytic tag sensor.
+    """Detection and noise parameters of the analytic tag sensor, per tag.
 
-    The defaults are first guesses meant to be re-fitted against the rendered OpenCV
-    detector; the reference stack decoded a 0.40 m tag (13-20 px) from 8 m at 640x480.
+    Per-tag values are tuples in the bundle's id order (23, 11, 19). The shipped defaults
+    (``configs/perception/geometric_tag_model.yaml``, loaded by
+    :func:`fitted_tag_model`) are fitted against the rendered OpenCV detector by
+    ``benchmarks/perception_calibration.py``; the values below are the first guesses used
+    when no fit is available.
 
     Attributes:
         detection_margin_px: Every corner must lie this far inside the image.
@@ -86,29 +92,23 @@ class GeometricTagModelConfig:
     """
 
     detection_margin_px: float = 4.0
-    min_edge_px: float = 10.0
-    edge_softness_px: float = 1.5
-    max_viewing_angle_rad: float = 1.1
+    min_edge_px: PerTag = (10.0, 10.0, 10.0)
+    edge_softness_px: PerTag = (1.5, 1.5, 1.5)
+    max_viewing_angle_rad: PerTag = (1.1, 1.1, 1.1)
     pixel_noise_px: float = 0.4
-    lateral_noise_gain: float = 0.5
-    depth_noise_gain: float = 1.0
-    yaw_noise_gain: float = 1.0
+    lateral_noise_gain: PerTag = (0.5, 0.5, 0.5)
+    depth_noise_gain: PerTag = (1.0, 1.0, 1.0)
+    yaw_noise_gain: PerTag = (1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
         check_range("detection_margin_px", self.detection_margin_px, 0.0, 100.0)
-        check_range("min_edge_px", self.min_edge_px, 0.0, 1000.0)
-        check_range("edge_softness_px", self.edge_softness_px, 0.0, 100.0)
-        check_range(
-            "max_viewing_angle_rad",
-            self.max_viewing_angle_rad,
-            0.0,
-            math.pi / 2,
-            high_inclusive=False,
-        )
+        check_vector("min_edge_px", self.min_edge_px, N_BUNDLE_TAGS, 0.0, 1000.0)
+        check_vector("edge_softness_px", self.edge_softness_px, N_BUNDLE_TAGS, 0.0, 100.0)
+        check_vector("max_viewing_angle_rad", self.max_viewing_angle_rad, N_BUNDLE_TAGS,
+                     0.0, math.pi / 2 - 1e-6)
         check_range("pixel_noise_px", self.pixel_noise_px, 0.0, 20.0)
-        check_non_negative("lateral_noise_gain", self.lateral_noise_gain)
-        check_non_negative("depth_noise_gain", self.depth_noise_gain)
-        check_non_negative("yaw_noise_gain", self.yaw_noise_gain)
+        for name in ("lateral_noise_gain", "depth_noise_gain", "yaw_noise_gain"):
+            check_vector(name, getattr(self, name), N_BUNDLE_TAGS, 0.0, 1000.0)
 
 
 class GeometricTagSensor:
@@ -157,12 +157,13 @@ class GeometricTagSensor:
             (camera.height_px / 2.0 - model.detection_margin_px) / camera.fy_px,
         )
         self._near_m = camera.near_clip_m
-        self._cos_max_view = math.cos(model.max_viewing_angle_rad)
+        self._cos_max_view = [math.cos(a) for a in model.max_viewing_angle_rad]
         self._n_normals = _CORNER_NOISE_START + 2 * self._n_corners
         sigma_over_f = model.pixel_noise_px / camera.fx_px
-        self._lateral_scale = model.lateral_noise_gain * sigma_over_f
-        self._depth_scale = model.depth_noise_gain * sigma_over_f
-        self._yaw_scale = model.yaw_noise_gain * sigma_over_f
+        # Per-tag standard-deviation scales (see the noise model in the module docstring).
+        self._lateral_scale = [k * sigma_over_f for k in model.lateral_noise_gain]
+        self._depth_scale = [k * sigma_over_f for k in model.depth_noise_gain]
+        self._yaw_scale = [k * sigma_over_f for k in model.yaw_noise_gain]
         self._last_detection_s: float | None = None
 
     @property
@@ -198,8 +199,8 @@ class GeometricTagSensor:
         bound_x, bound_y = self._frustum
         near = self._near_m
         nx, ny, nz = pad_normal_camera
-        min_edge_px = self.model.min_edge_px
-        softness = self.model.edge_softness_px
+        min_edges_px = self.model.min_edge_px
+        softnesses = self.model.edge_softness_px
         views: list[tuple[float, float, list[tuple[float, float]]] | None] = []
         for k in range(self._n_tags):
             corners: list[tuple[float, float]] = []
@@ -211,7 +212,7 @@ class GeometricTagSensor:
                 tx, ty, tz = points_camera[self._n_corners + k]
                 distance = math.sqrt(tx * tx + ty * ty + tz * tz)
                 # cos(viewing angle) = -normal . ray / |ray|; also rejects tags seen from behind.
-                if -(nx * tx + ny * ty + nz * tz) >= self._cos_max_view * distance:
+                if -(nx * tx + ny * ty + nz * tz) >= self._cos_max_view[k] * distance:
                     (u0, v0), (u1, v1), (u2, v2), (u3, v3) = corners
                     edge = min(
                         math.hypot(u1 - u0, v1 - v0),
@@ -219,6 +220,7 @@ class GeometricTagSensor:
                         math.hypot(u3 - u2, v3 - v2),
                         math.hypot(u0 - u3, v0 - v3),
                     )
+                    min_edge_px, softness = min_edges_px[k], softnesses[k]
                     if softness > 0.0:
                         margin = max(-50.0, min(50.0, (edge - min_edge_px) / softness))
                         probability = 1.0 / (1.0 + math.exp(-margin))
@@ -317,7 +319,7 @@ class GeometricTagSensor:
 
         # Inverse-variance combination over the detected tags (module docstring), and the
         # noisy pixel corners of the same tags.
-        sum_inv_d2 = sum_s2_inv_d4 = sum_s2_inv_d2 = 0.0
+        inv_var_lateral = inv_var_depth = inv_var_yaw = 0.0
         sum_u = sum_v = sum_noise_sq = 0.0
         n_corners = 0
         sigma_px = self.model.pixel_noise_px
@@ -325,10 +327,11 @@ class GeometricTagSensor:
             if not detected[k]:
                 continue
             _, distance, corners = view
-            inv_d2 = 1.0 / (distance * distance)
-            sum_inv_d2 += inv_d2
-            sum_s2_inv_d2 += self._sizes_sq_m2[k] * inv_d2
-            sum_s2_inv_d4 += self._sizes_sq_m2[k] * inv_d2 * inv_d2
+            d2 = distance * distance
+            size_sq = self._sizes_sq_m2[k]
+            inv_var_lateral += 1.0 / (self._lateral_scale[k] ** 2 * d2 + 1e-30)
+            inv_var_depth += size_sq / (self._depth_scale[k] ** 2 * d2 * d2 + 1e-30)
+            inv_var_yaw += size_sq / (self._yaw_scale[k] ** 2 * d2 + 1e-30)
             base = _CORNER_NOISE_START + 8 * k
             for j, (u, v) in enumerate(corners):
                 noise_u = sigma_px * normals[base + 2 * j]
@@ -337,9 +340,9 @@ class GeometricTagSensor:
                 sum_v += v + noise_v
                 sum_noise_sq += noise_u * noise_u + noise_v * noise_v
             n_corners += 4
-        lateral_sigma = self._lateral_scale / math.sqrt(sum_inv_d2)
-        depth_sigma = self._depth_scale / math.sqrt(sum_s2_inv_d4)
-        yaw_error = self._yaw_scale / math.sqrt(sum_s2_inv_d2) * normals[_YAW]
+        lateral_sigma = 1.0 / math.sqrt(inv_var_lateral)
+        depth_sigma = 1.0 / math.sqrt(inv_var_depth)
+        yaw_error = normals[_YAW] / math.sqrt(inv_var_yaw)
         noisy_origin_camera = origin_camera + (
             lateral_sigma * normals[_LATERAL_X],
             lateral_sigma * normals[_LATERAL_Y],

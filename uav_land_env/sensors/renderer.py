@@ -306,6 +306,9 @@ class HomographyRenderer:
         grid = np.stack(np.meshgrid(gu, gv), axis=-1).reshape(-1, 2)
         footprint_texels = _footprint_m(H_inv, grid) / GROUND_TEXEL_M
         finest = footprint_texels.min()
+        if not math.isfinite(finest):  # no ground in view: the sky covers everything
+            image[...] = self._sky
+            return
         n_levels = len(self._ground_levels)
         level = int(np.clip(math.floor(math.log2(max(finest, 1.0))), 0, n_levels - 1))
         texels_per_px = footprint_texels / 2.0**level

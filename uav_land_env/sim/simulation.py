@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,10 @@ from uav_land_env.sim.autopilot import GRAVITY_MPS2, Autopilot, FlightMode
 from uav_land_env.sim.battery import Battery
 from uav_land_env.sim.rover import Rover
 from uav_land_env.sim.world import RoverGeometry, World
+
+if TYPE_CHECKING:  # config imports the sim's parameter classes; avoid the cycle at runtime
+    from uav_land_env.config import EnvConfig
+    from uav_land_env.sim.rover import RoverConfig
 
 # Within this height of the highest surface the drone can touch, contacts are checked at
 # every physics step (first-contact speed matters); higher up, never.
@@ -54,7 +59,7 @@ class ContactState:
 class Simulation:
     """One drone and one rover in their own PyBullet world."""
 
-    def __init__(self, config, gui: bool = False) -> None:  # config: EnvConfig
+    def __init__(self, config: EnvConfig, gui: bool = False) -> None:
         self.config = config
         sim = config.sim
         self.physics_dt_s = sim.physics_dt_s
@@ -86,7 +91,7 @@ class Simulation:
 
     # ------------------------------------------------------------------ episode
     def reset_rover(self, rng: np.random.Generator, episode_duration_s: float,
-                    rover_config=None) -> None:
+                    rover_config: RoverConfig | None = None) -> None:
         """First half of a reset: draw the rover's trajectory for the new episode."""
         self.time_s = 0.0
         self.rover.reset(rover_config or self.config.rover, rng, episode_duration_s)
