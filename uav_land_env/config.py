@@ -26,6 +26,7 @@ from typing import Any
 
 import yaml
 
+from uav_land_env.sensors.calibration import fitted_tag_model
 from uav_land_env.sensors.camera import CameraConfig
 from uav_land_env.sensors.camera_effects import CameraEffectsConfig
 from uav_land_env.sensors.camera_sensor import PerceptionConfig
@@ -204,7 +205,8 @@ class EnvConfig:
     rover: RoverConfig = field(default_factory=RoverConfig)
     bundle: TagBundleConfig = field(default_factory=TagBundleConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
-    tag_model: GeometricTagModelConfig = field(default_factory=GeometricTagModelConfig)
+    # Defaults fitted against the rendered detector (configs/perception/*.yaml).
+    tag_model: GeometricTagModelConfig = field(default_factory=fitted_tag_model)
     camera_effects: CameraEffectsConfig = field(default_factory=CameraEffectsConfig)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)

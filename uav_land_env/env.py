@@ -14,8 +14,8 @@ from gymnasium import spaces
 from uav_land_env.config import EnvConfig, load_config
 from uav_land_env.frames import quat_to_rotation_matrix, rotation_matrix_to_quat
 from uav_land_env.observations import OBS_MODES, ObservationPacker
-from uav_land_env.sensors.camera_sensor import CameraSensor
 from uav_land_env.reward import REWARD_TERMS, reward_terms
+from uav_land_env.sensors.camera_sensor import CameraSensor
 from uav_land_env.sensors.geometric_tags import GeometricTagSensor
 from uav_land_env.sensors.navigation import DroneOdometry, RoverSensors
 from uav_land_env.sim.autopilot import FlightMode
