@@ -21,9 +21,10 @@ def make(obs_mode="sensors", **kwargs):
     return gym.make("MovingPadLanding-v0", obs_mode=obs_mode, **kwargs)
 
 
-@pytest.mark.parametrize("obs_mode", OBS_MODES)
-def test_gymnasium_check_env_without_warnings(obs_mode):
-    env = MovingPadLandingEnv(obs_mode=obs_mode, action_scale="normalized")
+@pytest.mark.parametrize("obs_mode, tag_source", [(m, "geometric") for m in OBS_MODES]
+                         + [("rgb", "geometric"), ("sensors", "render"), ("rgb", "render")])
+def test_gymnasium_check_env_without_warnings(obs_mode, tag_source):
+    env = MovingPadLandingEnv(obs_mode=obs_mode, tag_source=tag_source, action_scale="normalized")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)
@@ -43,10 +44,12 @@ def test_physical_action_space_only_draws_the_normalisation_hint(obs_mode):
     assert len(messages) == 1 and NORMALISATION_HINT in messages[0]
 
 
-@pytest.mark.parametrize("obs_mode", OBS_MODES)
-def test_stable_baselines3_check_env(obs_mode):
+@pytest.mark.parametrize("obs_mode, tag_source", [(m, "geometric") for m in OBS_MODES]
+                         + [("rgb", "render")])
+def test_stable_baselines3_check_env(obs_mode, tag_source):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
-    env = MovingPadLandingEnv(obs_mode=obs_mode, action_scale="normalized")
+    env = MovingPadLandingEnv(obs_mode=obs_mode, tag_source=tag_source,
+                              action_scale="normalized")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sb3_checker.check_env(env, warn=True)

@@ -470,6 +470,10 @@ class PyBulletCameraRenderer:
         far_m: Far clipping plane; the near plane is ``camera.near_clip_m``.
         offset_correction_px: Where TinyRenderer draws points relative to the pinhole
             projection, compensated in the projection matrix; ``(0, 0)`` for none.
+        supersampling: render at this multiple of the resolution and area-average down.
+            TinyRenderer samples textures nearest-neighbour without mip-maps; at 1 a tag of
+            a few pixels per cell aliases (single-tag tilt errors of 2-3 deg at 2.5-4 m), at
+            2 it agrees with the exact renderer to a fraction of a degree. Costs the square.
     """
 
     def __init__(
@@ -480,8 +484,11 @@ class PyBulletCameraRenderer:
         rgb: bool = False,
         far_m: float = 1000.0,
         offset_correction_px: tuple[float, float] = TINY_RENDERER_OFFSET_PX,
+        supersampling: int = 1,
     ) -> None:
         import pybullet
+
+        from uav_land_env.validation import check_int_range
 
         self._p = pybullet
         self.camera = camera
@@ -489,12 +496,21 @@ class PyBulletCameraRenderer:
         self.rgb = bool(rgb)
         far_m = check_positive("far_m", far_m)
         offset = check_vector("offset_correction_px", offset_correction_px, 2)
-        self.projection_matrix = opengl_projection(camera, far_m, offset)
+        self.supersampling = check_int_range("supersampling", supersampling, 1, 4)
+        # The large image keeps the FOV; its pixel centres average back onto the small
+        # image's ((W - 1) / 2 principal point) under an area resize.
+        self._render_camera = CameraConfig(
+            width_px=camera.width_px * self.supersampling,
+            height_px=camera.height_px * self.supersampling,
+            hfov_rad=camera.hfov_rad,
+            mount_position_body_m=camera.mount_position_body_m,
+        ) if self.supersampling > 1 else camera
+        self.projection_matrix = opengl_projection(self._render_camera, far_m, offset)
 
     def render(self, camera_position_world_m: np.ndarray, R_world_camera: np.ndarray) -> np.ndarray:
         """The camera's image of the physics scene (uint8 grey or RGB)."""
         view = opengl_view(camera_position_world_m, R_world_camera)
-        width, height = self.camera.width_px, self.camera.height_px
+        width, height = self._render_camera.width_px, self._render_camera.height_px
         _, _, rgba, _, _ = self._p.getCameraImage(
             width,
             height,
@@ -509,6 +525,9 @@ class PyBulletCameraRenderer:
             physicsClientId=self.client_id,
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
+        if self.supersampling > 1:
+            rgb = cv2.resize(rgb, (self.camera.width_px, self.camera.height_px),
+                             interpolation=cv2.INTER_AREA)
         if self.rgb:
             return np.ascontiguousarray(rgb)
         return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
