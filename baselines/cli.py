@@ -126,8 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="episodes per scenario (default: 5)")
     p_eval.add_argument("--seed", type=_non_negative_int, default=0,
                         help="seed of the first episode (default: 0)")
-    p_eval.add_argument("--tag-source", default="geometric", choices=["geometric"],
-                        help="tag detection model (default: geometric)")
+    p_eval.add_argument("--tag-source", default="geometric", choices=["geometric", "render"],
+                        help="geometric (analytic, fast; default) or render (camera image + "
+                        "OpenCV AprilTag detector)")
     p_eval.add_argument("--out", default="results/eval",
                         help="output folder (default: results/eval)")
     p_eval.add_argument("--name", default="evaluation",

@@ -46,7 +46,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100, help="episodes per scenario")
     parser.add_argument("--scenarios", default=",".join(SCENARIOS),
                         help="comma-separated scenario names")
-    parser.add_argument("--tag-source", default="geometric", choices=["geometric"])
+    parser.add_argument("--tag-source", default="geometric", choices=["geometric", "render"])
+    parser.add_argument("--name", default=None,
+                        help="output file stem (default: landing_quality, or "
+                        "landing_quality_render for the rendered detector)")
     args = parser.parse_args()
     if args.episodes < 1:
         parser.error("--episodes must be positive")
@@ -63,7 +66,9 @@ def main() -> None:
     elapsed = time.perf_counter() - start
     command = (f"python benchmarks/landing_quality.py --episodes {args.episodes} "
                f"--tag-source {args.tag_source}")
-    paths = write_evaluation(records, summaries, RESULTS_DIR, "landing_quality", command)
+    name = args.name or ("landing_quality" if args.tag_source == "geometric"
+                         else f"landing_quality_{args.tag_source}")
+    paths = write_evaluation(records, summaries, RESULTS_DIR, name, command)
     goals = [
         f"- {s['scenario']}: " + ", ".join(f"{k} {'met' if v else 'NOT met'}"
                                            for k, v in s["goals_met"].items())

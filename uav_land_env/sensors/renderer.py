@@ -217,7 +217,14 @@ class HomographyRenderer:
         self._roof = self._colour(ROOF_RGB)
         self._wall = self._colour(WALL_RGB)
         self.ground_texture = make_ground_texture(ground_seed, rgb=self.rgb)
-        self._ground_levels = _mip_chain(self.ground_texture)
+        # Each mip level tiled 3x3: the warp then samples with BORDER_REPLICATE, which
+        # OpenCV runs about 2.5x faster than BORDER_WRAP. The camera sits over the middle
+        # tile, so the view up to a full tile (20 m) away in every direction is exact;
+        # beyond that the far-ground fade has already taken the texture to its mean.
+        self._ground_levels = [
+            np.tile(level, (3, 3) + (1,) * (level.ndim - 2))
+            for level in _mip_chain(self.ground_texture)
+        ]
         mean = self.ground_texture.reshape(-1, 3 if self.rgb else 1).mean(axis=0)
         self._ground_mean = tuple(float(m) for m in mean) if self.rgb else float(mean[0])
 
@@ -314,14 +321,16 @@ class HomographyRenderer:
         texels_per_px = footprint_texels / 2.0**level
 
         scale = 1.0 / (GROUND_TEXEL_M * 2.0**level)
-        T = np.array([[scale, 0.0, -0.5], [0.0, scale, -0.5], [0.0, 0.0, 1.0]])
+        tile_texels = self._ground_levels[level].shape[1] / 3.0  # offset to the middle tile
+        T = np.array([[scale, 0.0, tile_texels - 0.5], [0.0, scale, tile_texels - 0.5],
+                      [0.0, 0.0, 1.0]])
         cv2.warpPerspective(
             self._ground_levels[level],
             T @ H_inv,
             (width, height),
             dst=image,
             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_WRAP,
+            borderMode=cv2.BORDER_REPLICATE,
         )
         if texels_per_px.max() <= GROUND_FADE_START_TEXELS:
             return
