@@ -56,7 +56,13 @@ import cv2
 import numpy as np
 
 from uav_land_env.sensors.camera import R_BODY_CAMERA, CameraConfig
-from uav_land_env.sensors.tag_block import MAX_AGE_S, N_BUNDLE_TAGS, empty_tag_block, make_tag_block
+from uav_land_env.sensors.tag_block import (
+    MAX_AGE_S,
+    N_BUNDLE_TAGS,
+    check_bundle_fits_block,
+    empty_tag_block,
+    make_tag_block,
+)
 from uav_land_env.sensors.tag_bundle import MARKER_CELLS, TAG_FAMILIES, TagBundleConfig
 from uav_land_env.validation import check_int_range, check_range, check_vector
 
@@ -350,12 +356,7 @@ class BundleDetector:
         self.camera = camera or CameraConfig()
         self.bundle = bundle or TagBundleConfig()
         self.config = config or DetectorConfig()
-        if self.bundle.n_tags != N_BUNDLE_TAGS:
-            raise ValueError(
-                f"the tag observation block has room for {N_BUNDLE_TAGS} tags, the bundle has "
-                f"{self.bundle.n_tags} ({list(self.bundle.tag_ids)}); use a "
-                f"{N_BUNDLE_TAGS}-tag bundle"
-            )
+        check_bundle_fits_block(self.bundle.tag_ids)
         dictionary = cv2.aruco.getPredefinedDictionary(
             getattr(cv2.aruco, TAG_FAMILIES[self.bundle.family][0])
         )

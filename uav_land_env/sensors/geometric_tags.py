@@ -57,7 +57,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from uav_land_env.sensors.camera import CameraConfig
-from uav_land_env.sensors.tag_block import MAX_AGE_S, N_BUNDLE_TAGS, empty_tag_block, make_tag_block
+from uav_land_env.sensors.tag_block import (
+    MAX_AGE_S,
+    N_BUNDLE_TAGS,
+    check_bundle_fits_block,
+    empty_tag_block,
+    make_tag_block,
+)
 from uav_land_env.sensors.tag_bundle import TagBundleConfig
 from uav_land_env.validation import check_range, check_vector
 
@@ -134,11 +140,7 @@ class GeometricTagSensor:
         self.bundle = bundle or TagBundleConfig()
         self.model = model or GeometricTagModelConfig()
         n_tags = self.bundle.n_tags
-        if n_tags != N_BUNDLE_TAGS:
-            raise ValueError(
-                f"the tag observation block has room for {N_BUNDLE_TAGS} tags, the bundle has "
-                f"{n_tags} ({list(self.bundle.tag_ids)}); use a {N_BUNDLE_TAGS}-tag bundle"
-            )
+        check_bundle_fits_block(self.bundle.tag_ids)
         self._n_tags = n_tags
         self._n_corners = 4 * n_tags
         # Corners first, then tag centres: one product puts all of them in the camera frame.

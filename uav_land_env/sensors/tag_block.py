@@ -67,6 +67,15 @@ del _offset, _key, _shape
 _TWO_PI = 2.0 * math.pi
 
 
+def check_bundle_fits_block(tag_ids: Sequence[int]) -> None:
+    """Every tag source fills this block: the bundle must have ``N_BUNDLE_TAGS`` tags."""
+    if len(tag_ids) != N_BUNDLE_TAGS:
+        raise ValueError(
+            f"the tag observation block has room for {N_BUNDLE_TAGS} tags, the bundle has "
+            f"{len(tag_ids)} ({list(tag_ids)}); use a {N_BUNDLE_TAGS}-tag bundle"
+        )
+
+
 def _views(buffer: np.ndarray) -> dict[str, np.ndarray]:
     return {key: buffer[part] for key, part in _SLICES.items()}
 
