@@ -114,10 +114,12 @@ class ReferencePolicyConfig:
     footprint_fraction: float = 0.8
     touchdown_loss_timeout_s: float = 0.3
     touchdown_commit_max_age_s: float = 0.1
-    # Wheel odometry into the tag filter (variance, or None for off). Off by default: at
-    # 0.3 m/s noise it made the feed-forward jitter (seed_straight median 0.8 -> 3 cm)
-    # for less than the acceleration PSD above gains on braking rovers.
-    odometry_variance_m2ps2: float | None = None
+    touchdown_revoke_height_margin_m: float = 0.08
+    # Wheel odometry into the tag filter while the tag is out of view (variance, or None
+    # for never). Fused while the tag is seen too, its 0.3 m/s noise made the feed-forward
+    # jitter (seed_straight median 0.8 -> 3 cm); fused only without vision it keeps the
+    # dead-reckoned offset honest when the rover brakes under a drone that lost the tag.
+    odometry_variance_m2ps2: float | None = 0.1
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
 
@@ -190,14 +192,15 @@ class ReferencePilot:
         elif self.pad_yaw_rad is not None:
             self.pad_yaw_rad += rover_yaw_rate * dt
         variance = self.config.odometry_variance_m2ps2
-        if variance is not None and obs["rover_odom_new"][0] > 0.5 and self.tag_filter.initialised:
-            # Wheel odometry through the pad's heading: the first to know of a braking rover.
+        odometry_new = obs["rover_odom_new"][0] > 0.5
+        # Wheel odometry keeps the pad's velocity current while vision is absent (a rover
+        # braking under a drone that lost the tag); while the tag is seen, vision alone.
+        if variance is not None and odometry_new and not seen_now and self.tag_filter.initialised:
             heading = self.pad_yaw_rad if self.pad_yaw_rad is not None else self.ekf.yaw_rad
             forward, left = (float(v) for v in obs["rover_odom_velocity_mps"])
             c_h, s_h = math.cos(heading), math.sin(heading)
             self.tag_filter.update_velocity(
-                np.array([c_h * forward - s_h * left, s_h * forward + c_h * left]),
-                variance,
+                np.array([c_h * forward - s_h * left, s_h * forward + c_h * left]), variance
             )
         if seen_now:
             tag_world = drone + np.asarray(obs["tag_position_m"], dtype=float)
@@ -207,8 +210,12 @@ class ReferencePilot:
             height = float(-obs["tag_position_m"][2])
             # The fresh measurement is the best relative position (no filter lag).
             relative = -np.asarray(obs["tag_position_m"][:2], dtype=float)
-        tag_velocity = (self.tag_filter.smoothed_velocity_mps if self.tag_filter.initialised
-                        else self.ekf.velocity_mps)
+        if not self.tag_filter.initialised:
+            tag_velocity = self.ekf.velocity_mps
+        elif seen_now or self.config.odometry_variance_m2ps2 is None:
+            tag_velocity = self.tag_filter.smoothed_velocity_mps
+        else:  # vision absent: the filter's velocity, kept current by the odometry
+            tag_velocity = self.tag_filter.velocity_mps
         if not seen_now:
             pad_z = self.pad_height_m if self.pad_height_m is not None else 0.0
             height = float(drone[2] - pad_z)
@@ -252,8 +259,11 @@ class ReferencePilot:
         # the two can never hold at once).
         fresh = tag_age_s <= self.config.touchdown_commit_max_age_s
         c.touchdown_ready = fresh and touchdown_ready(g, error, height)
+        # Revoke only clearly above the pad: the dead-reckoned height is good to a few cm,
+        # and a drone already on the pad must not climb off it.
         c.touchdown_lost = (tag_age_s > self.config.touchdown_loss_timeout_s
-                            and height > g.touchdown_height_m + g.contact_margin_m)
+                            and height > g.touchdown_height_m
+                            + self.config.touchdown_revoke_height_margin_m)
         self.tree.tick_once()
         phase = c.phase
 

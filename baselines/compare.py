@@ -1,0 +1,189 @@
+"""Compare evaluations: one table (policy x scenario) and a bar chart of success rates.
+
+Reads the JSON files that :func:`baselines.evaluate.write_evaluation` writes (``uav-land
+evaluate --out DIR`` leaves ``DIR/evaluation.json``) and writes ``<name>.md``,
+``<name>.csv`` and ``<name>.png``. Each cell is ``success % [Wilson 95 %] / median
+touchdown error cm``, e.g. ``97 [92, 99] / 2.3``; ``-`` where a policy was not evaluated on
+a scenario (or never landed, for the error).
+
+Example::
+
+    from baselines.compare import compare
+    compare(["results/eval_ref/evaluation.json", "results/eval_ppo/evaluation.json"], "out")
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+CELL_FORMAT = "success % [Wilson 95 %] / median touchdown error (cm)"
+_REQUIRED = {"policy": str, "scenario": str, "episodes": int, "success_rate": (int, float),
+             "success_rate_wilson95": list, "touchdown_error_median_m": (int, float, type(None))}
+
+
+def _check_summary(path: Path, index: int, summary: Any) -> dict[str, Any]:
+    where = f"{path}: summaries[{index}]"
+    if not isinstance(summary, dict):
+        raise ValueError(f"{where} must be an object, got {type(summary).__name__}")
+    for key, kind in _REQUIRED.items():
+        if key not in summary:
+            raise ValueError(f"{where} lacks {key!r}; is this a file written by "
+                             "baselines.evaluate.write_evaluation (uav-land evaluate)?")
+        value = summary[key]
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ValueError(f"{where}.{key} has the wrong type: {value!r}")
+    rate = summary["success_rate"]
+    interval = summary["success_rate_wilson95"]
+    if not 0.0 <= rate <= 1.0 or summary["episodes"] < 1:
+        raise ValueError(f"{where}: success_rate {rate!r} / episodes {summary['episodes']!r} "
+                         "out of range")
+    if (len(interval) != 2 or not all(isinstance(v, (int, float)) for v in interval)
+            or not 0.0 <= interval[0] <= rate + 1e-9
+            or not rate - 1e-9 <= interval[1] <= 1.0):
+        raise ValueError(f"{where}.success_rate_wilson95 must be [low, high] around the "
+                         f"success rate, got {interval!r}")
+    error = summary["touchdown_error_median_m"]
+    if error is not None and not (math.isfinite(error) and error >= 0):
+        raise ValueError(f"{where}.touchdown_error_median_m must be >= 0, got {error!r}")
+    return summary
+
+
+def read_summaries(path: str | Path) -> list[dict[str, Any]]:
+    """The per-scenario summaries of one evaluation JSON file, checked."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"evaluation file {str(path)!r} does not exist")
+    try:
+        payload = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ValueError(f"{path} is not valid JSON ({error})") from None
+    summaries = payload.get("summaries") if isinstance(payload, dict) else None
+    if not isinstance(summaries, list) or not summaries:
+        raise ValueError(f"{path} has no 'summaries' list; expected a file written by "
+                         "baselines.evaluate.write_evaluation (uav-land evaluate)")
+    return [_check_summary(path, i, s) for i, s in enumerate(summaries)]
+
+
+def format_cell(summary: dict[str, Any] | None) -> str:
+    """``"97 [92, 99] / 2.3"``: success %, its Wilson 95 % interval, median error in cm."""
+    if summary is None:
+        return "-"
+    low, high = summary["success_rate_wilson95"]
+    error = summary["touchdown_error_median_m"]
+    error_text = "-" if error is None else f"{100 * error:.1f}"
+    return (f"{100 * summary['success_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}] / "
+            f"{error_text}")
+
+
+def collect(paths: Sequence[str | Path]) -> tuple[list[str], list[str], dict]:
+    """Policies and scenarios in order of first appearance, and the (policy, scenario)
+    summaries; the same pair in two files is an error (which one would be meant?)."""
+    if not paths:
+        raise ValueError("give at least one evaluation JSON file")
+    policies: list[str] = []
+    scenarios: list[str] = []
+    cells: dict[tuple[str, str], dict[str, Any]] = {}
+    origin: dict[tuple[str, str], Path] = {}
+    for path in map(Path, paths):
+        for summary in read_summaries(path):
+            key = (summary["policy"], summary["scenario"])
+            if key in cells:
+                raise ValueError(f"policy {key[0]!r} on scenario {key[1]!r} appears in both "
+                                 f"{origin[key]} and {path}; compare one of them")
+            cells[key], origin[key] = summary, path
+            if key[0] not in policies:
+                policies.append(key[0])
+            if key[1] not in scenarios:
+                scenarios.append(key[1])
+    return policies, scenarios, cells
+
+
+def _markdown(policies, scenarios, cells, sources) -> str:
+    lines = [f"| policy | {' | '.join(scenarios)} |", "|---|" + "---|" * len(scenarios)]
+    for policy in policies:
+        row = [format_cell(cells.get((policy, s))) for s in scenarios]
+        lines.append(f"| {policy} | {' | '.join(row)} |")
+    counts = sorted({s["episodes"] for s in cells.values()})
+    episodes = (f"{counts[0]} episodes per cell" if len(counts) == 1
+                else f"episodes per cell: {', '.join(map(str, counts))}")
+    return ("# Comparison\n\n" + "\n".join(lines) + "\n\n"
+            f"Cells: {CELL_FORMAT}; {episodes}; `-`: not evaluated (or no landing, for the "
+            "error).\n\nSources: " + ", ".join(f"`{p}`" for p in sources) + "\n")
+
+
+def _bar_chart(policies, scenarios, cells, png_path: Path) -> None:
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    width_in = 2.0 + len(scenarios) * max(1.2, 0.45 * len(policies))
+    figure = Figure(figsize=(max(6.0, width_in), 4.5), constrained_layout=True)
+    FigureCanvasAgg(figure)
+    axis = figure.subplots()
+    width = 0.8 / len(policies)
+    x = np.arange(len(scenarios))
+    for i, policy in enumerate(policies):
+        present = [j for j, s in enumerate(scenarios) if (policy, s) in cells]
+        summaries = [cells[(policy, scenarios[j])] for j in present]
+        rates = np.array([100 * s["success_rate"] for s in summaries])
+        bounds = np.array([s["success_rate_wilson95"] for s in summaries]).reshape(-1, 2) * 100
+        yerr = np.vstack([rates - bounds[:, 0], bounds[:, 1] - rates]) if present else None
+        axis.bar(x[present] + (i - (len(policies) - 1) / 2) * width, rates, width, yerr=yerr,
+                 capsize=3, label=policy)
+    axis.set_xticks(x, scenarios, rotation=20 if len(scenarios) > 4 else 0)
+    axis.set_ylabel("success rate (%)")
+    axis.set_ylim(0, 105)
+    axis.grid(axis="y", alpha=0.3)
+    axis.legend(loc="lower right", fontsize="small")
+    axis.set_title("Landing success rate per scenario (error bars: Wilson 95 % interval)")
+    figure.savefig(png_path, dpi=100)
+
+
+def compare(
+    evaluation_json_paths: Sequence[str | Path], out_dir: str | Path, name: str = "comparison",
+) -> dict[str, Path]:
+    """Write ``<name>.md``, ``<name>.csv`` (rows: policies, columns: scenarios) and
+    ``<name>.png`` (grouped success-rate bars with Wilson intervals); returns the paths."""
+    policies, scenarios, cells = collect(evaluation_json_paths)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {ext: out / f"{name}.{ext}" for ext in ("md", "csv", "png")}
+    paths["md"].write_text(_markdown(policies, scenarios, cells, evaluation_json_paths))
+    with paths["csv"].open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["policy", *scenarios])
+        for policy in policies:
+            writer.writerow([policy, *(format_cell(cells.get((policy, s))) for s in scenarios)])
+    _bar_chart(policies, scenarios, cells, paths["png"])
+    return paths
+
+
+def add_compare_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Arguments of ``uav-land compare``."""
+    parser.add_argument("files", nargs="+", metavar="FILE",
+                        help="evaluation JSON files written by uav-land evaluate "
+                        "(DIR/evaluation.json)")
+    parser.add_argument("--out", default="results/compare",
+                        help="output folder (default: results/compare)")
+    parser.add_argument("--name", default="comparison",
+                        help="file name stem of the outputs (default: comparison)")
+    return parser
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """``uav-land compare``: print the table, write it; 2 for missing or malformed files."""
+    try:
+        paths = compare(args.files, args.out, args.name)
+    except ValueError as error:
+        print(f"uav-land compare: error: {error}", file=sys.stderr)
+        return 2
+    print(paths["md"].read_text())
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0

@@ -1,0 +1,987 @@
+"""PPO baselines: RL Zoo-style hyperparameter files, training, and loading for evaluation.
+
+A hyperparameter file (``configs/ppo/*.yaml``) has RL Zoo's layout: one top-level key, the
+env id, holding ``n_timesteps``, ``policy``, ``n_envs``, ``normalize``, ``policy_kwargs``,
+PPO's keyword arguments and ``env_kwargs``. This benchmark adds ``curriculum`` (stages of
+scenarios by start timestep), ``eval_freq`` / ``n_eval_episodes`` / ``eval_scenario`` and
+``checkpoint_freq``. :func:`load_hyperparameters` validates every key and value.
+
+:func:`train` writes into its output folder::
+
+    model.zip            the final policy          vecnormalize.pkl   its observation statistics
+    training.json        command, config, steps, wall time, steps/s, curriculum, outcomes
+    learning_curve.png   episode return and success rate vs timesteps (from the Monitor logs)
+    monitor/stage<i>.monitor.csv   per-episode return, length, is_success (one per stage)
+    logs/                progress.csv and, if ``tensorboard`` is installed, TensorBoard events
+    checkpoints/         ppo_<N>_steps.zip + ppo_vecnormalize_<N>_steps.pkl
+    best/                best_model.zip + vecnormalize.pkl (EvalCallback's best mean return)
+    eval/evaluations.npz EvalCallback's history
+
+:func:`load_ppo_policy` wraps a saved model and its VecNormalize statistics into a policy
+with SB3's ``predict`` signature that takes the env's raw observations, and maps the model's
+action bounds onto the env's (a model trained with ``action_scale="normalized"`` drives an
+env with physical actions).
+
+Example::
+
+    from baselines.train import train, load_ppo_policy
+    model_path = train("configs/ppo/ppo_state.yaml", timesteps=20_000, out_dir="runs/try")
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import difflib
+import importlib.util
+import json
+import math
+import os
+import platform
+import re
+import sys
+import time
+from collections import Counter, deque
+from collections.abc import Mapping
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from uav_land_env import ENV_ID, load_config
+from uav_land_env.env import ACTION_SCALES, TAG_SOURCES
+from uav_land_env.observations import OBSERVATION_LAYOUTS
+
+RL_EXTRA_HINT = "PPO training needs stable-baselines3 and torch: pip install -e '.[rl]'"
+#: Training envs are seeded from here on, so they never replay the protocol's episodes
+#: (baselines.evaluate seeds episode i with i); the eval callback uses its own range.
+TRAIN_SEED_BASE = 1_000_000
+EVAL_SEED_BASE = 2_000_000
+TRAINABLE_OBS_MODES = ("state", "sensors")
+ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
+SUCCESS_WINDOW = 100  # episodes in the rolling success rate (as SB3's stats window)
+
+# ----------------------------------------------------------------------------- validation
+_PPO_INT_KEYS = {"n_steps": 2, "batch_size": 2, "n_epochs": 1, "sde_sample_freq": -1}
+_PPO_FLOAT_KEYS = {  # key: (low, high, low inclusive)
+    "gamma": (0.0, 1.0, False), "gae_lambda": (0.0, 1.0, True), "ent_coef": (0.0, 1.0, True),
+    "vf_coef": (0.0, 10.0, True), "max_grad_norm": (0.0, 1e3, False),
+}
+_PPO_SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+_PPO_BOOL_KEYS = ("normalize_advantage", "use_sde")
+PPO_KEYS = (*_PPO_INT_KEYS, *_PPO_FLOAT_KEYS, *_PPO_SCHEDULE_KEYS, *_PPO_BOOL_KEYS, "target_kl")
+TOP_LEVEL_KEYS = (
+    "n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", *PPO_KEYS, "env_kwargs",
+    "curriculum", "eval_freq", "n_eval_episodes", "eval_scenario", "checkpoint_freq",
+)
+ENV_KWARGS_KEYS = ("obs_mode", "scenario", "tag_source", "action_scale", "overrides",
+                   "max_episode_steps")
+STAGE_KEYS = ("start_timesteps", "scenario", "overrides", "max_episode_steps")
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "norm_obs_keys",
+                  "epsilon")
+POLICY_KWARGS_KEYS = ("net_arch", "activation_fn", "log_std_init", "ortho_init",
+                      "share_features_extractor", "full_std")
+
+
+def _unknown_keys(where: str, keys, allowed) -> None:
+    unknown = [k for k in keys if k not in allowed]
+    if unknown:
+        hints = []
+        for key in unknown:
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hints.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        raise ValueError(f"{where}: unknown key(s) {', '.join(hints)}; allowed: "
+                         f"{', '.join(allowed)}")
+
+
+def _int(where: str, value: Any, low: int) -> int:
+    # YAML reads 1e6 as a string and 1.0e6 as a float: accept integral floats.
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{where} must be an integer >= {low}, got {value!r}")
+    return value
+
+
+def _float(where: str, value: Any, low: float, high: float, low_inclusive: bool = True) -> float:
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+          and (value >= low if low_inclusive else value > low) and value <= high)
+    if not ok:
+        bracket = "[" if low_inclusive else "("
+        raise ValueError(f"{where} must be a number in {bracket}{low}, {high}], got {value!r}")
+    return float(value)
+
+
+def _bool(where: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{where} must be true or false, got {value!r}")
+    return value
+
+
+def _schedule(where: str, value: Any) -> float | str:
+    """A positive number, or RL Zoo's ``"lin_<start>"`` (linear decay to 0)."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        try:
+            start = float(value[4:])
+        except ValueError:
+            start = -1.0
+        if not (math.isfinite(start) and start > 0):
+            raise ValueError(f"{where}: {value!r} must be 'lin_<positive number>', e.g. lin_3e-4")
+        return value
+    return _float(where, value, 0.0, 10.0, low_inclusive=False)
+
+
+def _literal_call(node: ast.AST) -> Any:
+    """``ast.literal_eval`` that also reads ``dict(a=1)`` and ``nn.Tanh`` (as its name)."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
+        if node.args or any(k.arg is None for k in node.keywords):
+            raise ValueError("dict(...) must use keyword arguments only")
+        return {k.arg: _literal_call(k.value) for k in node.keywords}
+    if isinstance(node, ast.Dict):
+        pairs = zip(node.keys, node.values, strict=True)
+        return {_literal_call(k): _literal_call(v) for k, v in pairs}
+    if isinstance(node, ast.List):
+        return [_literal_call(e) for e in node.elts]
+    if isinstance(node, ast.Attribute):  # nn.Tanh, th.nn.ReLU, torch.nn.ELU
+        return node.attr
+    return ast.literal_eval(node)
+
+
+def _parse_mapping_text(where: str, text: str) -> dict[str, Any]:
+    try:
+        value = _literal_call(ast.parse(text.strip(), mode="eval").body)
+    except (SyntaxError, ValueError) as error:
+        raise ValueError(f"{where}: cannot read {text!r} as a dict ({error})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be a mapping or a dict(...) string, got {text!r}")
+    return value
+
+
+def _net_arch(where: str, value: Any) -> list[int] | dict[str, list[int]]:
+    def layers(name: str, sizes: Any) -> list[int]:
+        if not isinstance(sizes, list):
+            raise ValueError(f"{name} must be a list of layer sizes, got {sizes!r}")
+        return [_int(f"{name}[{i}]", size, 1) for i, size in enumerate(sizes)]
+
+    if isinstance(value, dict):
+        _unknown_keys(where, value, ("pi", "vf"))
+        return {key: layers(f"{where}.{key}", value.get(key, [])) for key in ("pi", "vf")}
+    return layers(where, value)
+
+
+def _policy_kwargs(where: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if isinstance(value, str):
+        value = _parse_mapping_text(where, value)
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be a mapping or a dict(...) string, got {value!r}")
+    _unknown_keys(where, value, POLICY_KWARGS_KEYS)
+    out: dict[str, Any] = {}
+    for key, item in value.items():
+        if key == "net_arch":
+            out[key] = _net_arch(f"{where}.net_arch", item)
+        elif key == "activation_fn":
+            name = str(item).rsplit(".", 1)[-1]
+            match = {a.lower(): a for a in ACTIVATIONS}.get(name.lower())
+            if match is None:
+                raise ValueError(f"{where}.activation_fn must be one of {', '.join(ACTIVATIONS)} "
+                                 f"(torch.nn), got {item!r}")
+            out[key] = match
+        elif key == "log_std_init":
+            out[key] = _float(f"{where}.log_std_init", item, -10.0, 5.0)
+        else:
+            out[key] = _bool(f"{where}.{key}", item)
+    return out
+
+
+def _normalize(where: str, value: Any, obs_mode: str) -> dict[str, Any] | bool:
+    """RL Zoo's ``normalize``: true / false, or VecNormalize keyword arguments."""
+    if value is None or value is False:
+        return False
+    if value is True:
+        value = {}
+    if isinstance(value, str):
+        value = _parse_mapping_text(where, value)
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be true, false or a mapping of VecNormalize arguments, "
+                         f"got {value!r}")
+    _unknown_keys(where, value, NORMALIZE_KEYS)
+    out: dict[str, Any] = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0,
+                           "clip_reward": 10.0, "epsilon": 1e-8}
+    for key in ("norm_obs", "norm_reward"):
+        if key in value:
+            out[key] = _bool(f"{where}.{key}", value[key])
+    for key in ("clip_obs", "clip_reward"):
+        if key in value:
+            out[key] = _float(f"{where}.{key}", value[key], 0.0, 1e6, low_inclusive=False)
+    if "epsilon" in value:
+        out["epsilon"] = _float(f"{where}.epsilon", value["epsilon"], 0.0, 1.0, False)
+    keys = tuple(OBSERVATION_LAYOUTS[obs_mode])
+    chosen = value.get("norm_obs_keys")
+    if chosen is not None:
+        if not isinstance(chosen, list) or not chosen:
+            raise ValueError(f"{where}.norm_obs_keys must be a non-empty list, got {chosen!r}")
+        _unknown_keys(f"{where}.norm_obs_keys (obs_mode {obs_mode!r})", chosen, keys)
+    out["norm_obs_keys"] = list(chosen) if chosen is not None else list(keys)
+    return out
+
+
+def _env_kwargs(where: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be a mapping with at least obs_mode, got {value!r}")
+    _unknown_keys(where, value, ENV_KWARGS_KEYS)
+    out = {"obs_mode": value.get("obs_mode"), "scenario": value.get("scenario", "seed_straight"),
+           "tag_source": value.get("tag_source", "geometric"),
+           "action_scale": value.get("action_scale", "normalized"),
+           "overrides": dict(value.get("overrides") or {}),
+           "max_episode_steps": value.get("max_episode_steps")}
+    if out["obs_mode"] not in TRAINABLE_OBS_MODES:
+        raise ValueError(f"{where}.obs_mode must be 'state' or 'sensors' (an MLP policy; 'rgb' "
+                         f"needs a CNN), got {out['obs_mode']!r}")
+    if out["tag_source"] not in TAG_SOURCES:
+        raise ValueError(f"{where}.tag_source must be one of {TAG_SOURCES}, got "
+                         f"{out['tag_source']!r}")
+    if out["action_scale"] not in ACTION_SCALES:
+        raise ValueError(f"{where}.action_scale must be one of {ACTION_SCALES}, got "
+                         f"{out['action_scale']!r}")
+    if not isinstance(value.get("overrides") or {}, Mapping):
+        raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
+    if out["max_episode_steps"] is not None:
+        out["max_episode_steps"] = _int(f"{where}.max_episode_steps", out["max_episode_steps"], 1)
+    return out
+
+
+def _stage(where: str, value: Any, base: dict[str, Any]) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be a mapping with start_timesteps and scenario")
+    _unknown_keys(where, value, STAGE_KEYS)
+    for key in ("start_timesteps", "scenario"):
+        if key not in value:
+            raise ValueError(f"{where} needs {key!r}")
+    if not isinstance(value.get("overrides") or {}, Mapping):
+        raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
+    stage = {"start_timesteps": _int(f"{where}.start_timesteps", value["start_timesteps"], 0),
+             "scenario": value["scenario"],
+             "overrides": {**base["overrides"], **(value.get("overrides") or {})},
+             "max_episode_steps": base["max_episode_steps"]}
+    if value.get("max_episode_steps") is not None:
+        stage["max_episode_steps"] = _int(f"{where}.max_episode_steps",
+                                          value["max_episode_steps"], 1)
+    return stage
+
+
+def _check_scenario(where: str, scenario: Any, overrides: dict[str, Any]) -> None:
+    try:
+        load_config(scenario, overrides)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{where}: {error}") from None
+
+
+def load_hyperparameters(path: str | Path) -> dict[str, Any]:
+    """Read and validate an RL Zoo-style PPO file; unknown keys or bad values: ``ValueError``.
+
+    Returns the env id's mapping with defaults filled in: ``normalize`` as VecNormalize
+    keyword arguments (or ``False``), ``policy_kwargs`` as a mapping (activation by name),
+    ``curriculum`` as a list of stages (one stage from ``env_kwargs`` if there is none).
+    """
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f"malformed YAML in {path}: {error}") from None
+    if not isinstance(data, dict) or list(data) != [ENV_ID]:
+        found = list(data) if isinstance(data, dict) else type(data).__name__
+        raise ValueError(f"{path}: the file must hold one top-level key, the env id {ENV_ID!r} "
+                         f"(RL Zoo layout), got {found!r}")
+    raw = data[ENV_ID]
+    where = f"{path}: {ENV_ID}"
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where} must be a mapping of hyperparameters")
+    _unknown_keys(where, raw, TOP_LEVEL_KEYS)
+    for key in ("n_timesteps", "policy", "env_kwargs"):
+        if key not in raw:
+            raise ValueError(f"{where}: missing required key {key!r}")
+    if raw["policy"] != "MultiInputPolicy":
+        raise ValueError(f"{where}.policy must be 'MultiInputPolicy' (Dict observations), "
+                         f"got {raw['policy']!r}")
+    env_kwargs = _env_kwargs(f"{where}.env_kwargs", raw["env_kwargs"])
+    hp: dict[str, Any] = {
+        "n_timesteps": _int(f"{where}.n_timesteps", raw["n_timesteps"], 1),
+        "policy": raw["policy"],
+        "n_envs": raw.get("n_envs", "auto"),
+        "normalize": _normalize(f"{where}.normalize", raw.get("normalize"),
+                                env_kwargs["obs_mode"]),
+        "policy_kwargs": _policy_kwargs(f"{where}.policy_kwargs", raw.get("policy_kwargs")),
+        "env_kwargs": env_kwargs,
+    }
+    if hp["n_envs"] != "auto":
+        hp["n_envs"] = _int(f"{where}.n_envs (or 'auto' = one per core)", hp["n_envs"], 1)
+    for key, low in _PPO_INT_KEYS.items():
+        if key in raw:
+            hp[key] = _int(f"{where}.{key}", raw[key], low)
+    for key, (low, high, inclusive) in _PPO_FLOAT_KEYS.items():
+        if key in raw:
+            hp[key] = _float(f"{where}.{key}", raw[key], low, high, inclusive)
+    for key in _PPO_SCHEDULE_KEYS:
+        if key in raw and not (key == "clip_range_vf" and raw[key] is None):
+            hp[key] = _schedule(f"{where}.{key}", raw[key])
+    for key in _PPO_BOOL_KEYS:
+        if key in raw:
+            hp[key] = _bool(f"{where}.{key}", raw[key])
+    if raw.get("target_kl") is not None:
+        hp["target_kl"] = _float(f"{where}.target_kl", raw["target_kl"], 0.0, 10.0, False)
+    stages_raw = raw.get("curriculum")
+    if stages_raw is None:
+        stages_raw = [{"start_timesteps": 0, "scenario": env_kwargs["scenario"]}]
+    if not isinstance(stages_raw, list) or not stages_raw:
+        raise ValueError(f"{where}.curriculum must be a non-empty list of stages")
+    stages = [_stage(f"{where}.curriculum[{i}]", s, env_kwargs) for i, s in enumerate(stages_raw)]
+    starts = [s["start_timesteps"] for s in stages]
+    if starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
+        raise ValueError(f"{where}.curriculum: start_timesteps must begin at 0 and increase, "
+                         f"got {starts}")
+    for i, stage in enumerate(stages):
+        _check_scenario(f"{where}.curriculum[{i}]", stage["scenario"], stage["overrides"])
+    hp["curriculum"] = stages
+    hp["eval_freq"] = _int(f"{where}.eval_freq", raw.get("eval_freq", 50_000), 0)
+    hp["n_eval_episodes"] = _int(f"{where}.n_eval_episodes", raw.get("n_eval_episodes", 10), 1)
+    hp["checkpoint_freq"] = _int(f"{where}.checkpoint_freq", raw.get("checkpoint_freq", 500_000),
+                                 0)
+    if raw.get("eval_scenario") is not None:
+        _check_scenario(f"{where}.eval_scenario", raw["eval_scenario"], env_kwargs["overrides"])
+        hp["eval_scenario"] = raw["eval_scenario"]
+    return hp
+
+
+# ----------------------------------------------------------------------------- environments
+class EpisodeEndInfo(gym.Wrapper):
+    """Puts ``is_success`` and ``outcome`` in every episode's last info (timeouts too).
+
+    The env reports them only on termination; Monitor's ``info_keywords`` need them on
+    truncation as well.
+    """
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if terminated or truncated:
+            info["is_success"] = bool(info.get("is_success", False))
+            info.setdefault("outcome", "timeout")
+        return obs, reward, terminated, truncated, info
+
+
+def _make_env(env_kwargs: dict[str, Any]) -> gym.Env:
+    import uav_land_env  # noqa: F401  (registers the id in subprocesses)
+
+    kwargs = {k: v for k, v in env_kwargs.items() if v is not None}
+    if not kwargs.get("overrides"):
+        kwargs.pop("overrides", None)
+    return EpisodeEndInfo(gym.make(ENV_ID, **kwargs))
+
+
+def make_vec_env(
+    env_kwargs: Mapping[str, Any], n_envs: int, seed: int, subprocess: bool = True,
+    monitor_file: str | Path | None = None,
+):
+    """``n_envs`` envs in a SubprocVecEnv (DummyVecEnv for one env or ``subprocess=False``),
+    in a VecMonitor that logs ``is_success``; env ``i``'s first reset uses ``seed + i``.
+
+    ``env_kwargs``: ``gym.make`` arguments of ``MovingPadLanding-v0`` (``obs_mode``,
+    ``scenario``, ``tag_source``, ``action_scale``, ``overrides``) plus ``max_episode_steps``.
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    factories = [partial(_make_env, dict(env_kwargs)) for _ in range(n_envs)]
+    venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else DummyVecEnv(factories)
+    if monitor_file is not None:
+        Path(monitor_file).parent.mkdir(parents=True, exist_ok=True)
+    venv = VecMonitor(venv, str(monitor_file) if monitor_file else None,
+                      info_keywords=("is_success",))
+    venv.seed(seed)
+    return venv
+
+
+def _stage_env_kwargs(hp: dict[str, Any], stage: dict[str, Any]) -> dict[str, Any]:
+    return {**hp["env_kwargs"], "scenario": stage["scenario"], "overrides": stage["overrides"],
+            "max_episode_steps": stage["max_episode_steps"]}
+
+
+def _eval_env_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
+    if "eval_scenario" in hp:
+        return {**hp["env_kwargs"], "scenario": hp["eval_scenario"]}
+    return _stage_env_kwargs(hp, hp["curriculum"][-1])
+
+
+def _normalized(venv, hp: dict[str, Any], training: bool):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if not hp["normalize"]:
+        return venv
+    kwargs = dict(hp["normalize"])
+    if not training:
+        kwargs["norm_reward"] = False
+    return VecNormalize(venv, training=training, gamma=hp.get("gamma", 0.99), **kwargs)
+
+
+# ----------------------------------------------------------------------------- callbacks
+def _callback_classes():
+    """SB3 callback classes, built on first use so that this module imports without SB3."""
+    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+    class CurriculumCallback(BaseCallback):
+        """Moves to the next stage's scenario at the first rollout end past its start.
+
+        The new VecEnv shares the VecNormalize statistics of the old one; PPO's rollout
+        state is reset so the next rollout starts from fresh episodes. (Other callbacks
+        read ``training_env`` from ``model.get_env()``, so they follow.)
+        """
+
+        def __init__(self, stages, build_env) -> None:
+            super().__init__()
+            self.stages = stages
+            self.build_env = build_env
+            self.index = 0
+            self.actual_starts = [0] + [None] * (len(stages) - 1)
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            target = self.index
+            while (target + 1 < len(self.stages)
+                   and self.num_timesteps >= self.stages[target + 1]["start_timesteps"]):
+                target += 1
+            if target == self.index:
+                return
+            old = self.model.get_env()
+            new = self.build_env(target, old)
+            self.model.set_env(new, force_reset=False)
+            self.model._last_obs = new.reset()
+            self.model._last_episode_starts = np.ones(new.num_envs, dtype=bool)
+            old.close()
+            self.index = target
+            self.actual_starts[target] = self.num_timesteps
+            self.logger.record("curriculum/stage", target)
+
+    class OutcomeCallback(BaseCallback):
+        """Logs the outcome mix and touchdown error of the last ``SUCCESS_WINDOW`` episodes.
+
+        (SB3 itself logs ``rollout/success_rate`` from ``info["is_success"]``.)
+        """
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.window: deque[str] = deque(maxlen=SUCCESS_WINDOW)
+            self.errors: deque[float] = deque(maxlen=SUCCESS_WINDOW)
+            self.episodes = 0
+
+        def _on_step(self) -> bool:
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+                if done:
+                    self.episodes += 1
+                    self.window.append(info.get("outcome", "timeout"))
+                    if info.get("touchdown_error_m") is not None:
+                        self.errors.append(float(info["touchdown_error_m"]))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if not self.window:
+                return
+            counts = Counter(self.window)
+            for outcome in ("landed", "crashed", "landed_off_pad", "out_of_bounds",
+                            "battery_depleted", "timeout"):
+                self.logger.record(f"outcome/{outcome}", counts.get(outcome, 0) / len(self.window))
+            if self.errors:
+                self.logger.record("outcome/touchdown_error_median_cm",
+                                   100.0 * float(np.median(self.errors)))
+
+        def success_rate(self) -> float | None:
+            return (sum(o == "landed" for o in self.window) / len(self.window)
+                    if self.window else None)
+
+    class ProgressCallback(BaseCallback):
+        """A tqdm bar over all stages (SB3's own bar needs ``rich``)."""
+
+        def __init__(self, total: int, outcomes: OutcomeCallback, enabled: bool) -> None:
+            super().__init__()
+            self.total, self.outcomes, self.enabled = total, outcomes, enabled
+            self.bar = None
+
+        def _on_training_start(self) -> None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.total, unit="step", desc="PPO", disable=not self.enabled,
+                            dynamic_ncols=True)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.num_timesteps - self.bar.n)
+            return True
+
+        def _on_rollout_end(self) -> None:
+            rate = self.outcomes.success_rate()
+            if rate is not None:
+                self.bar.set_postfix(success=f"{100 * rate:.0f}%", refresh=False)
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    class SaveVecNormalizeCallback(BaseCallback):
+        """Saves the training VecNormalize next to EvalCallback's new best model."""
+
+        def __init__(self, path: Path) -> None:
+            super().__init__()
+            self.path = path
+
+        def _on_step(self) -> bool:
+            normalizer = self.model.get_vec_normalize_env()
+            if normalizer is not None:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                normalizer.save(str(self.path))
+            return True
+
+    class SeededEvalCallback(EvalCallback):
+        """EvalCallback that replays the same seeded episodes at every evaluation."""
+
+        def __init__(self, *args, eval_seed: int, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            self.eval_seed = eval_seed
+
+        def _on_step(self) -> bool:
+            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                self.eval_env.seed(self.eval_seed)
+            return super()._on_step()
+
+    return (CurriculumCallback, OutcomeCallback, ProgressCallback, SaveVecNormalizeCallback,
+            SeededEvalCallback)
+
+
+# ----------------------------------------------------------------------------- training
+def _tensorboard_available() -> bool:
+    return importlib.util.find_spec("tensorboard") is not None
+
+
+def _schedule_value(value: float | str):
+    if isinstance(value, str):  # "lin_3e-4": linear from 3e-4 at the start to 0 at the end
+        from stable_baselines3.common.utils import LinearSchedule
+
+        return LinearSchedule(float(value[4:]), 0.0, 1.0)
+    return value
+
+
+def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
+    import torch
+
+    kwargs = {key: hp[key] for key in PPO_KEYS if key in hp}
+    for key in _PPO_SCHEDULE_KEYS:
+        if key in kwargs:
+            kwargs[key] = _schedule_value(kwargs[key])
+    policy_kwargs = dict(hp["policy_kwargs"])
+    if "activation_fn" in policy_kwargs:
+        policy_kwargs["activation_fn"] = getattr(torch.nn, policy_kwargs["activation_fn"])
+    if isinstance(policy_kwargs.get("net_arch"), dict):
+        policy_kwargs["net_arch"] = dict(policy_kwargs["net_arch"])
+    kwargs["policy_kwargs"] = policy_kwargs
+    return kwargs
+
+
+def _env_seed(seed: int, stage: int) -> int:
+    return TRAIN_SEED_BASE + 10_000 * seed + 1_000 * stage
+
+
+def train(
+    config_path: str | Path,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    out_dir: str | Path = "runs/ppo",
+    seed: int = 0,
+    progress: bool = True,
+    command: str | None = None,
+) -> Path:
+    """Train PPO from a hyperparameter file; returns the path of the final ``model.zip``.
+
+    ``timesteps`` / ``n_envs`` override the file's ``n_timesteps`` / ``n_envs`` (``auto``:
+    one env per core). The folder layout is in this module's docstring.
+    """
+    wall_start = time.perf_counter()
+    hp = load_hyperparameters(config_path)
+    try:
+        import stable_baselines3
+        import torch
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.callbacks import CheckpointCallback
+        from stable_baselines3.common.logger import configure
+    except ImportError as error:  # pragma: no cover - depends on the extra
+        raise ImportError(RL_EXTRA_HINT) from error
+    total = _int("timesteps", timesteps if timesteps is not None else hp["n_timesteps"], 1)
+    if n_envs is None:
+        n_envs = hp["n_envs"]
+    n_envs = (os.cpu_count() or 1) if n_envs == "auto" else _int("n_envs", n_envs, 1)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (Curriculum, Outcomes, Progress, SaveVecNormalize, SeededEval) = _callback_classes()
+    # The MLP is tiny: more torch threads only contend with the env worker processes.
+    threads_before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    stages = hp["curriculum"]
+
+    def build_env(index: int, previous=None):
+        venv = make_vec_env(_stage_env_kwargs(hp, stages[index]), n_envs,
+                            _env_seed(seed, index), subprocess=n_envs > 1,
+                            monitor_file=out / "monitor" / f"stage{index}")
+        venv = _normalized(venv, hp, training=True)
+        if previous is not None and hp["normalize"]:
+            venv.obs_rms, venv.ret_rms = previous.obs_rms, previous.ret_rms
+        return venv
+
+    venv = build_env(0)
+    eval_env = None
+    tensorboard = _tensorboard_available()
+    if not tensorboard:
+        print("uav-land train: note: TensorBoard logs are off (the tensorboard package is not "
+              "installed: pip install tensorboard); logs/progress.csv is still written",
+              file=sys.stderr)
+    try:
+        model = PPO(hp["policy"], venv, device="cpu", seed=seed, verbose=0, **_ppo_kwargs(hp))
+        venv.seed(_env_seed(seed, 0))  # PPO(seed=...) re-seeded the envs with `seed` itself
+        model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] if tensorboard
+                                   else ["csv"]))
+        outcomes = Outcomes()
+        peers = [outcomes]
+        if hp["checkpoint_freq"]:
+            peers.append(CheckpointCallback(max(hp["checkpoint_freq"] // n_envs, 1),
+                                            str(out / "checkpoints"), name_prefix="ppo",
+                                            save_vecnormalize=True))
+        if hp["eval_freq"]:
+            eval_env = _normalized(make_vec_env(_eval_env_kwargs(hp), 1, EVAL_SEED_BASE + seed,
+                                                subprocess=False), hp, training=False)
+            peers.append(SeededEval(
+                eval_env, eval_seed=EVAL_SEED_BASE + seed,
+                callback_on_new_best=SaveVecNormalize(out / "best" / "vecnormalize.pkl"),
+                n_eval_episodes=hp["n_eval_episodes"],
+                eval_freq=max(hp["eval_freq"] // n_envs, 1), log_path=str(out / "eval"),
+                best_model_save_path=str(out / "best"), deterministic=True, verbose=0,
+            ))
+        curriculum = Curriculum(stages, build_env)
+        callbacks = [*peers, curriculum, Progress(total, outcomes, progress)]
+        learn_start = time.perf_counter()
+        model.learn(total, callback=callbacks, progress_bar=False)
+        learn_s = time.perf_counter() - learn_start
+        model_path = out / "model.zip"
+        model.save(str(model_path))
+        normalizer = model.get_vec_normalize_env()
+        if normalizer is not None:
+            normalizer.save(str(out / "vecnormalize.pkl"))
+    finally:
+        model_env = locals().get("model")
+        (model_env.get_env() if model_env is not None else venv).close()
+        if eval_env is not None:
+            eval_env.close()
+        torch.set_num_threads(threads_before)
+    monitors = [(start, out / "monitor" / f"stage{i}.monitor.csv")
+                for i, start in enumerate(curriculum.actual_starts) if start is not None]
+    curve = plot_learning_curve(monitors, out / "learning_curve.png",
+                                out / "eval" / "evaluations.npz")
+    record = {
+        "command": command or (f"train({str(config_path)!r}, timesteps={timesteps}, "
+                               f"n_envs={n_envs}, out_dir={str(out_dir)!r}, seed={seed})"),
+        "config_path": str(config_path),
+        "config": hp,
+        "env_id": ENV_ID,
+        "seed": seed,
+        "n_envs": n_envs,
+        "vec_env": "SubprocVecEnv" if n_envs > 1 else "DummyVecEnv",
+        "timesteps_requested": total,
+        "steps": int(model.num_timesteps),
+        "wall_time_s": time.perf_counter() - wall_start,
+        "learn_time_s": learn_s,
+        "steps_per_s": model.num_timesteps / learn_s,
+        "stages": [{"scenario": str(s["scenario"]), "start_timesteps": s["start_timesteps"],
+                    "started_at_step": start}
+                   for s, start in zip(stages, curriculum.actual_starts, strict=True)],
+        "episodes": outcomes.episodes,
+        "success_rate_last_episodes": outcomes.success_rate(),
+        "outcomes_last_episodes": dict(Counter(outcomes.window)),
+        "tensorboard": tensorboard,
+        "files": {"model": "model.zip",
+                  "vecnormalize": "vecnormalize.pkl" if hp["normalize"] else None,
+                  "learning_curve": curve.name, "logs": "logs/"},
+        "versions": {"python": platform.python_version(),
+                     "stable_baselines3": stable_baselines3.__version__,
+                     "torch": torch.__version__, "gymnasium": gym.__version__,
+                     "numpy": np.__version__},
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
+    }
+    (out / "training.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    return model_path
+
+
+# ----------------------------------------------------------------------------- learning curve
+def _read_monitor(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lengths, returns, successes) of a Monitor CSV (first line: a JSON comment)."""
+    import csv
+
+    if not path.is_file():
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    with path.open() as handle:
+        handle.readline()
+        rows = list(csv.DictReader(handle))
+    lengths = np.array([float(r["l"]) for r in rows])
+    returns = np.array([float(r["r"]) for r in rows])
+    success = np.array([r.get("is_success") in ("True", "1", "1.0") for r in rows], dtype=float)
+    return lengths, returns, success
+
+
+def _rolling_mean(values: np.ndarray, window: int) -> np.ndarray:
+    cumulative = np.concatenate([[0.0], np.cumsum(values)])
+    index = np.arange(1, values.size + 1)
+    start = np.maximum(index - window, 0)
+    return (cumulative[index] - cumulative[start]) / (index - start)
+
+
+def plot_learning_curve(
+    stage_monitors: list[tuple[int, Path]], png_path: Path, evaluations: Path | None = None,
+) -> Path:
+    """Episode return and success rate vs timesteps from Monitor logs (one per stage,
+    each with the timestep its stage began at), plus EvalCallback's mean return if given."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    steps, returns, success = [], [], []
+    for start, path in stage_monitors:
+        lengths, stage_returns, stage_success = _read_monitor(path)
+        steps.append(start + np.cumsum(lengths))
+        returns.append(stage_returns)
+        success.append(stage_success)
+    x = np.concatenate(steps) if steps else np.zeros(0)
+    r = np.concatenate(returns) if returns else np.zeros(0)
+    s = np.concatenate(success) if success else np.zeros(0)
+    figure = Figure(figsize=(8, 6), constrained_layout=True)
+    FigureCanvasAgg(figure)
+    top, bottom = figure.subplots(2, 1, sharex=True)
+    window = max(1, min(SUCCESS_WINDOW, x.size))
+    if x.size:
+        top.plot(x, r, ".", alpha=0.25, markersize=3, label="episode return")
+        top.plot(x, _rolling_mean(r, window), label=f"mean of last {window}")
+        bottom.plot(x, 100 * _rolling_mean(s, window), label=f"training, last {window} episodes")
+    else:
+        top.text(0.5, 0.5, "no finished episodes yet", ha="center", transform=top.transAxes)
+    if evaluations is not None and Path(evaluations).is_file():
+        data = np.load(evaluations)
+        if data["timesteps"].size:
+            top.errorbar(data["timesteps"], data["results"].mean(axis=1),
+                         yerr=data["results"].std(axis=1), fmt="o", label="eval (deterministic)")
+            if "successes" in data and data["successes"].size:
+                bottom.plot(data["timesteps"], 100 * data["successes"].mean(axis=1), "o",
+                            label="eval (deterministic)")
+    for start, _ in stage_monitors[1:]:
+        for axis in (top, bottom):
+            axis.axvline(start, color="grey", linestyle="--", linewidth=0.8)
+    top.set_ylabel("episode return")
+    bottom.set_ylabel("success rate (%)")
+    bottom.set_ylim(-2, 102)
+    bottom.set_xlabel("timesteps")
+    for axis in (top, bottom):
+        axis.grid(alpha=0.3)
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend(loc="best", fontsize="small")
+    figure.suptitle("PPO on MovingPadLanding-v0 (dashed: curriculum stage changes)")
+    png_path = Path(png_path)
+    figure.savefig(png_path, dpi=100)
+    return png_path
+
+
+# ----------------------------------------------------------------------------- loading
+def resolve_model_path(path: str | Path) -> Path:
+    """A ``model.zip`` path from a file, a path without ``.zip``, or a run folder."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "model.zip"
+    elif not p.is_file() and Path(f"{p}.zip").is_file():
+        p = Path(f"{p}.zip")
+    if not p.is_file():
+        raise ValueError(f"PPO model file {str(path)!r} does not exist (give a model .zip or a "
+                         "training output folder holding model.zip)")
+    return p
+
+
+def _vecnormalize_path(model_path: Path) -> Path | None:
+    folder, stem = model_path.parent, model_path.stem
+    candidates = []
+    checkpoint = re.fullmatch(r"(.*)_(\d+)_steps", stem)
+    if checkpoint:  # CheckpointCallback's naming
+        candidates.append(folder / f"{checkpoint[1]}_vecnormalize_{checkpoint[2]}_steps.pkl")
+    candidates += [folder / f"{stem}_vecnormalize.pkl", folder / "vecnormalize.pkl"]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def _trained_with_normalization(model_path: Path) -> bool:
+    for folder in (model_path.parent, model_path.parent.parent):
+        record = folder / "training.json"
+        if record.is_file():
+            try:
+                return bool(json.loads(record.read_text())["config"]["normalize"])
+            except (ValueError, KeyError, TypeError):
+                return False
+    return False
+
+
+def _obs_mode_of(space: gym.spaces.Space) -> str | None:
+    keys = set(getattr(space, "spaces", {}) or {})
+    return next((mode for mode, layout in OBSERVATION_LAYOUTS.items() if set(layout) == keys),
+                None)
+
+
+def ppo_observation_mode(path: str | Path) -> str:
+    """The ``obs_mode`` ("state" or "sensors") a saved PPO model was trained on."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    model_path = resolve_model_path(path)
+    data, _, _ = load_from_zip_file(str(model_path), device="cpu")
+    mode = _obs_mode_of(data["observation_space"])
+    if mode is None:
+        raise ValueError(f"{model_path}: its observation space matches no obs_mode of "
+                         f"{ENV_ID} ({', '.join(TRAINABLE_OBS_MODES)})")
+    return mode
+
+
+class PPOPolicy:
+    """A saved PPO model with its VecNormalize statistics, as an SB3-style policy.
+
+    ``predict`` takes the env's raw observation (single or batched), normalises it with
+    the statistics saved at training time (never updating them) and maps the model's
+    action bounds onto the env's, so a model trained with ``action_scale="normalized"``
+    can drive the evaluation env's physical setpoints.
+    """
+
+    def __init__(self, model, normalizer, env_action_space: gym.spaces.Box, obs_mode: str,
+                 path: Path) -> None:
+        self.model = model
+        self.normalizer = normalizer
+        self.obs_mode = obs_mode
+        self.path = path
+        model_low, model_high = model.action_space.low, model.action_space.high
+        env_low, env_high = env_action_space.low, env_action_space.high
+        self._rescale = not (np.array_equal(model_low, env_low)
+                             and np.array_equal(model_high, env_high))
+        # Centre-based, so symmetric bounds map exactly: a * (env_high / model_high).
+        self._scale = ((env_high - env_low) / (model_high - model_low)).astype(np.float32)
+        self._model_mid = ((model_high + model_low) / 2).astype(np.float32)
+        self._env_mid = ((env_high + env_low) / 2).astype(np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        if self.normalizer is not None:
+            observation = self.normalizer.normalize_obs(observation)
+        action, state = self.model.predict(observation, state=state,
+                                           episode_start=episode_start,
+                                           deterministic=deterministic)
+        if self._rescale:
+            action = (self._env_mid + (action - self._model_mid) * self._scale).astype(np.float32)
+        return action, state
+
+
+def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
+    """Load ``model.zip`` (file, path without ``.zip``, or run folder) and the VecNormalize
+    statistics saved beside it, checked against ``env`` (a gymnasium env or a VecEnv)."""
+    import pickle
+
+    try:
+        from stable_baselines3 import PPO
+    except ImportError as error:  # pragma: no cover - depends on the extra
+        raise ImportError(RL_EXTRA_HINT) from error
+    model_path = resolve_model_path(path)
+    # Schedules are only needed to train on; skipping them avoids unpickling closures.
+    model = PPO.load(str(model_path), device="cpu",
+                     custom_objects={"learning_rate": 0.0, "lr_schedule": lambda _: 0.0,
+                                     "clip_range": lambda _: 0.0})
+    model_mode = _obs_mode_of(model.observation_space)
+    env_mode = _obs_mode_of(env.observation_space)
+    if model_mode != env_mode:
+        raise ValueError(
+            f"the PPO model {str(model_path)!r} was trained on obs_mode={model_mode!r} "
+            f"observations but the env gives obs_mode={env_mode!r}; make the env with "
+            f"obs_mode={model_mode!r}"
+        )
+    action_space = env.action_space
+    if not isinstance(action_space, gym.spaces.Box) or action_space.shape != (4,):
+        raise ValueError(f"expected the env's Box(4,) action space, got {action_space}")
+    stats_path = _vecnormalize_path(model_path)
+    normalizer = None
+    if stats_path is not None:
+        with stats_path.open("rb") as handle:
+            normalizer = pickle.load(handle)
+        normalizer.training = False
+        normalizer.norm_reward = False
+    elif _trained_with_normalization(model_path):
+        raise ValueError(f"{model_path} was trained with VecNormalize but no statistics file "
+                         f"was found beside it (vecnormalize.pkl or the checkpoint's "
+                         f"*_vecnormalize_*_steps.pkl)")
+    return PPOPolicy(model, normalizer, action_space, model_mode, model_path)
+
+
+# ----------------------------------------------------------------------------- command line
+def _positive_int(text: str) -> int:
+    try:  # 200000, or 2e5 as RL Zoo files write it
+        number = float(text)
+        value = int(number) if number.is_integer() else None
+    except (ValueError, OverflowError):
+        value = None
+    if value is None:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Arguments of ``uav-land train``."""
+    parser.add_argument("--config", required=True,
+                        help="RL Zoo-style hyperparameter YAML, e.g. configs/ppo/ppo_state.yaml")
+    parser.add_argument("--timesteps", type=_positive_int, default=None,
+                        help="total env steps (default: the file's n_timesteps; 2e5 works)")
+    parser.add_argument("--n-envs", type=_positive_int, default=None,
+                        help="parallel envs, one process each (default: the file's n_envs; "
+                        f"'auto' there = one per core, {os.cpu_count()} here)")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default: runs/<config file name>)")
+    parser.add_argument("--seed", type=_non_negative_int, default=0,
+                        help="seed of PPO and of the training envs (default: 0)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def run_train(args: argparse.Namespace) -> int:
+    """``uav-land train``: train, then print where everything went; 2 on a bad config."""
+    out = args.out or str(Path("runs") / Path(args.config).stem)
+    command = "uav-land train " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else None
+    try:
+        model_path = train(args.config, args.timesteps, args.n_envs, out, args.seed,
+                           progress=not args.no_progress, command=command)
+    except (ValueError, ImportError) as error:
+        print(f"uav-land train: error: {error}", file=sys.stderr)
+        return 2
+    record = json.loads((model_path.parent / "training.json").read_text())
+    rate = record["success_rate_last_episodes"]
+    print(f"{record['steps']:,} steps in {record['learn_time_s']:.0f} s "
+          f"({record['steps_per_s']:,.0f} steps/s, {record['n_envs']} envs); success rate of "
+          f"the last {SUCCESS_WINDOW} training episodes: "
+          f"{'-' if rate is None else f'{100 * rate:.0f} %'}")
+    print(f"wrote {model_path.parent}/ (model.zip, training.json, learning_curve.png, logs/)")
+    print(f"evaluate: uav-land evaluate --policy ppo:{model_path}")
+    return 0
+

@@ -1,0 +1,87 @@
+# PPO on onboard sensor observations with the geometric tag model: what a real drone has
+# (autopilot odometry, rover GPS/odometry/IMU with their ages, the tag block), no truth.
+# Same choices as ppo_state.yaml except where a comment says otherwise.
+# RL Zoo layout: the top-level key is the env id; keys beyond RL Zoo's (curriculum, eval_*,
+# checkpoint_freq) are this benchmark's. Train:
+#   uav-land train --config configs/ppo/ppo_sensors.yaml --out runs/ppo_sensors
+# Validated by baselines.train.load_hyperparameters (unknown keys fail, with a suggestion).
+MovingPadLanding-v0:
+  # Twice the state budget: relative pad position and velocity must be inferred from
+  # noisy, delayed, drifting sensors and an intermittent tag, with a memoryless MLP.
+  n_timesteps: !!float 1e7
+  policy: MultiInputPolicy  # the observation is a Dict of float32 Boxes
+  # One env process per core. The rollout is n_steps x n_envs steps, so it grows with the
+  # machine; batch_size divides it for any n_envs.
+  n_envs: auto
+  # Normalise the continuous entries; the 0/1 flags (armed, mode one-hot, the rover
+  # sensors' *_new, tag_visible, tag_ids_seen) stay raw: several are near-constant, so
+  # their running std is ~0 and a rare flip would saturate. The ages (60 s = never)
+  # and the tag block's stale values when the tag is out of view are kept normalised:
+  # tag_visible and tag_age_s tell the policy when to ignore them.
+  # The reward is normalised too: the success bonus (50-100) dwarfs the per-step terms
+  # (~0.01-0.1), and unscaled returns make the value loss dominate PPO's update.
+  normalize:
+    norm_obs: true
+    norm_reward: true
+    clip_obs: 10.0
+    norm_obs_keys: [drone_position_m, drone_velocity_mps, drone_quaternion_xyzw,
+                    drone_angular_velocity_radps, battery_soc, rover_gps_position_m,
+                    rover_gps_age_s, rover_odom_velocity_mps, rover_odom_age_s,
+                    rover_imu_yaw_rate_radps, rover_imu_age_s, tag_position_m, tag_yaw_rad,
+                    tag_age_s, tag_pixel_center_px, tag_reprojection_error_px]
+  # 1024 steps per env = 51 s of flight: several airborne episodes (5-30 s) per env and
+  # rollout, so advantages see episode ends, not only truncated fragments.
+  n_steps: 1024
+  batch_size: 256
+  n_epochs: 10
+  # 20 Hz control: gamma 0.995 is a 200-step (10 s) horizon, as long as a descent from
+  # 6 m at the 1.5 m/s descent limit plus the catch-up, so the touchdown bonus reaches
+  # the start state. (0.99 would see only 5 s ahead.)
+  gamma: 0.995
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  # A small entropy bonus keeps the action std from collapsing before the first
+  # landings are found (rarer than with state: the tag must also stay in view).
+  ent_coef: 0.002
+  clip_range: 0.2
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  # Separate 128x128 tanh actor and critic. log_std_init -1 (std 0.37 of the normalised
+  # range = 4.4 m/s horizontally): the default std 1 (12 m/s) makes early episodes fly
+  # off at full speed, and the autopilot clips such noise anyway.
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh,
+    log_std_init=-1.0, ortho_init=True)"
+  env_kwargs:
+    obs_mode: sensors
+    scenario: airborne_random
+    # The analytic tag model fitted to the rendered detector (fast enough for RL);
+    # evaluate with --tag-source render to test the transfer to real images.
+    tag_source: geometric
+    action_scale: normalized  # Box(-1, 1) scaled by the autopilot limits
+    overrides: {}
+    # 30 s per episode for the airborne stages: the reference lands in ~20 s from the
+    # ground, 5-10 s from the air; hovering beyond that teaches nothing.
+    max_episode_steps: 600
+  # Curriculum: each stage starts at its start_timesteps (checked at rollout ends) and
+  # runs until the next; stages past the total budget are skipped. Observation and
+  # action spaces stay the same, so one policy and one VecNormalize span all stages.
+  curriculum:
+    # 1. Start in the air within 3 m of the pad, moving with the rover: learn to track
+    #    and touch down (the scenario made for this).
+    - start_timesteps: 0
+      scenario: airborne_random
+    # 2. Farther and higher: learn to catch up (offsets up to 10 m, heights up to 10 m).
+    - start_timesteps: 3000000
+      scenario: airborne_random
+      overrides: {task.airborne_offset_m: 10.0, task.airborne_height_m: [2.0, 10.0]}
+      max_episode_steps: 900
+    # 3. The evaluation setting: disarmed on the ground at home, every trajectory kind.
+    #    60 s episodes (the reference needs ~20 s; the registered limit is 120 s).
+    - start_timesteps: 6000000
+      scenario: random
+      max_episode_steps: 1200
+  # EvalCallback: every 50 k steps, 10 seeded episodes (the same ones each time) of the
+  # last stage's setting; the best mean return is kept in best/ with its statistics.
+  eval_freq: 50000
+  n_eval_episodes: 10
+  checkpoint_freq: 500000

@@ -1,0 +1,236 @@
+"""Tests of the episode log, the five reference plots and the episode video."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from baselines.episode_log import (
+    STOPPED,
+    EpisodeLog,
+    record_episode,
+    row_fields,
+)
+from baselines.plots import (
+    DESCENT_PHASES,
+    PLOT_NAMES,
+    add_plots_arguments,
+    make_reference_plots,
+    plot_landing_funnel,
+    run_plots,
+)
+from baselines.video import add_video_arguments, record_video, run_video
+
+SHORT_STEPS = 120
+
+
+@pytest.fixture(scope="module")
+def short_log() -> EpisodeLog:
+    return record_episode("seed_straight", seed=0, max_steps=SHORT_STEPS)
+
+
+@pytest.fixture(scope="module")
+def landing_log() -> EpisodeLog:
+    return record_episode("seed_straight", seed=0)
+
+
+def assert_logs_equal(a: EpisodeLog, b: EpisodeLog) -> None:
+    assert a.metadata() == b.metadata()
+    for name in (*row_fields(), "final_drone_position_m", "final_landing_point_m"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def parse(add_arguments, argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return parser.parse_args(argv)
+
+
+# ---------------------------------------------------------------------- episode log
+def test_short_log_is_cut_at_max_steps_with_aligned_rows(short_log: EpisodeLog) -> None:
+    assert len(short_log) == SHORT_STEPS
+    assert short_log.outcome == STOPPED and not short_log.success
+    np.testing.assert_allclose(np.diff(short_log.time_s), short_log.control_dt_s)
+    assert short_log.time_s[0] == 0.0
+    assert short_log.drone_position_m.shape == (SHORT_STEPS, 3)
+    assert short_log.ekf_state.shape == short_log.ekf_covariance_diag.shape == (SHORT_STEPS, 5)
+    assert short_log.action.shape == (SHORT_STEPS, 4)
+    assert short_log.phase[0] == "setup"
+    # GPS arrives at a few Hz: some rows hold a fix, the others NaN.
+    fixes = ~np.isnan(short_log.gps_fix_m[:, 0])
+    assert 0 < fixes.sum() < SHORT_STEPS
+    # The landing point sits on the pad, on the rover.
+    np.testing.assert_allclose(short_log.landing_point_m[:, :2], short_log.rover_position_m)
+
+
+def test_max_steps_cuts_the_same_episode_short(short_log: EpisodeLog,
+                                               landing_log: EpisodeLog) -> None:
+    for name in ("drone_position_m", "rover_position_m", "action", "ekf_state"):
+        np.testing.assert_array_equal(getattr(short_log, name),
+                                      getattr(landing_log, name)[:SHORT_STEPS], err_msg=name)
+
+
+def test_save_load_round_trip(short_log: EpisodeLog, tmp_path: Path) -> None:
+    path = short_log.save(tmp_path / "logs" / "episode.npz")
+    assert path.is_file() and path.with_suffix(".json").is_file()
+    assert_logs_equal(EpisodeLog.load(path), short_log)
+    # The archive is enough on its own.
+    path.with_suffix(".json").unlink()
+    assert_logs_equal(EpisodeLog.load(path), short_log)
+
+
+def test_log_path_errors_name_the_path(short_log: EpisodeLog, tmp_path: Path) -> None:
+    missing = tmp_path / "nothing.npz"
+    with pytest.raises(ValueError, match=r"nothing\.npz.*does not exist"):
+        EpisodeLog.load(missing)
+    with pytest.raises(ValueError, match=r"episode\.txt.*must end in \.npz"):
+        short_log.save(tmp_path / "episode.txt")
+    garbage = tmp_path / "garbage.npz"
+    garbage.write_text("not an archive")
+    with pytest.raises(ValueError, match=r"garbage\.npz.*not a readable"):
+        EpisodeLog.load(garbage)
+    other = tmp_path / "other.npz"
+    np.savez(other, x=np.zeros(3))
+    with pytest.raises(ValueError, match=r"other\.npz.*lacks"):
+        EpisodeLog.load(other)
+
+
+def test_bad_episode_inputs_are_refused() -> None:
+    with pytest.raises(ValueError, match="unknown scenario 'no_such_scenario'"):
+        record_episode("no_such_scenario", seed=0, max_steps=5)
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+        record_episode("seed_straight", seed=-1)
+    with pytest.raises(ValueError, match="max_steps must be a positive integer"):
+        record_episode("seed_straight", seed=0, max_steps=0)
+
+
+# ---------------------------------------------------------------------- plots
+def test_landing_log_ends_on_the_pad(landing_log: EpisodeLog) -> None:
+    assert landing_log.outcome == "landed"
+    assert landing_log.touchdown_error_m < 0.05
+    final = landing_log.final_drone_position_m - landing_log.final_landing_point_m
+    assert np.hypot(*final[:2]) < 0.05
+    assert landing_log.tag_acquired_index is not None
+
+
+def test_make_reference_plots_writes_five_images(landing_log: EpisodeLog,
+                                                 tmp_path: Path) -> None:
+    paths = make_reference_plots(landing_log, tmp_path / "plots")
+    assert [p.name for p in paths] == list(PLOT_NAMES)
+    for path in paths:
+        image = cv2.imread(str(path))
+        assert image is not None, path
+        assert image.shape[0] > 400 and image.shape[1] > 600, path
+        # Not blank: many colours and real contrast.
+        assert image.std() > 20.0, path
+        packed = image.astype(np.int32) @ np.array([1 << 16, 1 << 8, 1], dtype=np.int32)
+        assert np.unique(packed).size > 200, path
+
+
+def test_short_episode_plots_without_descent(short_log: EpisodeLog, tmp_path: Path) -> None:
+    # 6 s: no descent yet, so the funnel panel says so instead of failing.
+    assert not np.isin(short_log.phase, DESCENT_PHASES).any()
+    paths = make_reference_plots(short_log, tmp_path)
+    assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_funnel_plot_holds_the_descent(landing_log: EpisodeLog) -> None:
+    descent = np.isin(landing_log.phase, DESCENT_PHASES)
+    assert descent.sum() > 100  # ~11 s of descent at 20 Hz
+    height = landing_log.height_above_pad_m[descent]
+    assert height.max() > 3.0 and height.min() < 0.5
+    fig = Figure()
+    plot_landing_funnel(landing_log, fig)
+    lines = {line.get_label(): line for line in fig.axes[0].get_lines()}
+    truth = lines["horizontal error (truth)"]
+    np.testing.assert_allclose(truth.get_xdata(),
+                               landing_log.true_horizontal_error_m[descent])
+    np.testing.assert_allclose(truth.get_ydata(), height)
+    # The reference policy stays inside its funnel on the way down.
+    allowed = landing_log.allowed_error_m[descent]
+    assert np.all(landing_log.aim_error_m[descent] < allowed)
+
+
+def test_run_plots_from_a_saved_log(short_log: EpisodeLog, tmp_path: Path,
+                                    capsys: pytest.CaptureFixture) -> None:
+    log_path = short_log.save(tmp_path / "episode.npz")
+    args = parse(add_plots_arguments, ["--log", str(log_path), "--out", str(tmp_path / "p")])
+    assert run_plots(args) == 0
+    assert sorted(p.name for p in (tmp_path / "p").iterdir()) == sorted(PLOT_NAMES)
+    assert "wrote" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--log", "{tmp}/missing.npz"], "missing.npz' does not exist"),
+        (["--scenario", "no_such_scenario"], "unknown scenario 'no_such_scenario'"),
+        (["--log", "{tmp}/x.npz", "--seed", "3"], "give one or the other"),
+    ],
+)
+def test_run_plots_bad_input_exits_2(argv: list[str], message: str, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture) -> None:
+    argv = [a.format(tmp=tmp_path) for a in argv] + ["--out", str(tmp_path / "out")]
+    assert run_plots(parse(add_plots_arguments, argv)) == 2
+    error = capsys.readouterr().err
+    assert error.startswith("uav-land plots: error:") and message in error
+
+
+def test_make_reference_plots_refuses_a_file_as_folder(landing_log: EpisodeLog,
+                                                       tmp_path: Path) -> None:
+    a_file = tmp_path / "file.png"
+    a_file.write_bytes(b"")
+    with pytest.raises(ValueError, match="file.png' exists and is not a folder"):
+        make_reference_plots(landing_log, a_file)
+
+
+# ---------------------------------------------------------------------- video
+def test_record_video_writes_a_readable_mp4(tmp_path: Path) -> None:
+    steps, fps, hold_s = 40, 20, 0.5
+    path = record_video("seed_straight", 0, tmp_path / "videos" / "landing.mp4",
+                        max_steps=steps, fps=fps, chase_every=4, end_hold_s=hold_s)
+    assert path == tmp_path / "videos" / "landing.mp4"
+    capture = cv2.VideoCapture(str(path))
+    assert capture.isOpened()
+    frames = []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(frame)
+    capture.release()
+    # One frame per step, the final observation, and the held end frame.
+    assert len(frames) == steps + 1 + round(hold_s * fps)
+    assert frames[0].shape == (480, 1280, 3)  # camera 640x480 beside chase 640x480
+    assert all(f.std() > 10.0 for f in frames[::10])
+    assert path.stat().st_size < 2_000_000
+
+
+def test_record_video_bad_inputs(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"clip\.avi' must end in \.mp4"):
+        record_video("seed_straight", 0, tmp_path / "clip.avi", max_steps=2)
+    with pytest.raises(ValueError, match="fps must be an integer"):
+        record_video("seed_straight", 0, tmp_path / "clip.mp4", fps=0, max_steps=2)
+    with pytest.raises(ValueError, match="unknown scenario"):
+        record_video("no_such_scenario", 0, tmp_path / "clip.mp4", max_steps=2)
+    assert not (tmp_path / "clip.mp4").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--scenario", "no_such_scenario", "--out", "{tmp}/v.mp4"], "unknown scenario"),
+        (["--out", "{tmp}/v.gif"], "must end in .mp4"),
+    ],
+)
+def test_run_video_bad_input_exits_2(argv: list[str], message: str, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture) -> None:
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    assert run_video(parse(add_video_arguments, argv)) == 2
+    error = capsys.readouterr().err
+    assert error.startswith("uav-land video: error:") and message in error
