@@ -3,6 +3,9 @@
 Subcommands:
   evaluate    run the evaluation protocol (default: the reference MPC policy on
               seed_straight, 5 episodes), print a table, write JSON/CSV/Markdown
+  plots       the five reference plots of one logged episode (trajectory, velocity
+              tracking, landing funnel, filter performance, tracking errors)
+  video       one episode to MP4: onboard camera with detections, chase view, overlay
   scenarios   list the shipped scenarios with their descriptions
   smoke       fly a few short episodes with a simple scripted climb-and-chase and print
               what happened (a check that the installation works)
@@ -133,6 +136,16 @@ def build_parser() -> argparse.ArgumentParser:
     p_eval.add_argument("--name", default="evaluation",
                         help="file name stem of the outputs (default: evaluation)")
     p_eval.set_defaults(func=_cmd_evaluate)
+    from baselines.plots import add_plots_arguments, run_plots
+    from baselines.video import add_video_arguments, run_video
+
+    p_plots = sub.add_parser("plots", help="the five reference plots of one episode",
+                             description="Plot a logged episode (--log) or record one first.")
+    add_plots_arguments(p_plots)
+    p_plots.set_defaults(func=run_plots)
+    p_video = sub.add_parser("video", help="one episode to MP4 (camera, chase view, overlay)")
+    add_video_arguments(p_video)
+    p_video.set_defaults(func=run_video)
     p_scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     p_scen.set_defaults(func=_cmd_scenarios)
     p_smoke = sub.add_parser("smoke", help="fly short scripted episodes to check the install")
