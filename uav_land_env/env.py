@@ -450,8 +450,10 @@ class MovingPadLandingEnv(gym.Env):
         rover_x, rover_y = sim.rover.position_m
         # Look at the midpoint of drone and rover from behind the rover's heading.
         target = [(target[0] + rover_x) / 2, (target[1] + rover_y) / 2, max(target[2] / 2, 0.5)]
-        distance = 3.5 + 0.6 * math.hypot(sim.drone_position_m[0] - rover_x,
+        # Back off with the separation and the height so both vehicles stay in frame.
+        distance = 3.0 + 0.6 * math.hypot(sim.drone_position_m[0] - rover_x,
                                           sim.drone_position_m[1] - rover_y)
+        distance += 1.2 * sim.drone_position_m[2]
         yaw_deg = math.degrees(sim.rover.yaw_rad) - 90.0
         client = sim.world.client
         view = client.computeViewMatrixFromYawPitchRoll(target, distance, yaw_deg, -30.0, 0.0, 2)
