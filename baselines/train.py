@@ -606,7 +606,9 @@ def train(
     """Train PPO from a hyperparameter file; returns the path of the final ``model.zip``.
 
     ``timesteps`` / ``n_envs`` override the file's ``n_timesteps`` / ``n_envs`` (``auto``:
-    one env per core). The folder layout is in this module's docstring.
+    one env per core). The folder layout is in this module's docstring. With more than one
+    env the envs run in SubprocVecEnv worker processes (started by ``forkserver``), so a
+    script calling this needs the ``if __name__ == "__main__":`` guard.
     """
     wall_start = time.perf_counter()
     hp = load_hyperparameters(config_path)
@@ -639,14 +641,14 @@ def train(
             venv.obs_rms, venv.ret_rms = previous.obs_rms, previous.ret_rms
         return venv
 
-    venv = build_env(0)
-    eval_env = None
     tensorboard = _tensorboard_available()
     if not tensorboard:
         print("uav-land train: note: TensorBoard logs are off (the tensorboard package is not "
               "installed: pip install tensorboard); logs/progress.csv is still written",
               file=sys.stderr)
+    venv = eval_env = model = None
     try:
+        venv = build_env(0)
         model = PPO(hp["policy"], venv, device="cpu", seed=seed, verbose=0, **_ppo_kwargs(hp))
         venv.seed(_env_seed(seed, 0))  # PPO(seed=...) re-seeded the envs with `seed` itself
         model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] if tensorboard
@@ -678,8 +680,9 @@ def train(
         if normalizer is not None:
             normalizer.save(str(out / "vecnormalize.pkl"))
     finally:
-        model_env = locals().get("model")
-        (model_env.get_env() if model_env is not None else venv).close()
+        current = model.get_env() if model is not None else venv  # the current stage's
+        if current is not None:
+            current.close()
         if eval_env is not None:
             eval_env.close()
         torch.set_num_threads(threads_before)
@@ -715,7 +718,8 @@ def train(
                      "stable_baselines3": stable_baselines3.__version__,
                      "torch": torch.__version__, "gymnasium": gym.__version__,
                      "numpy": np.__version__},
-        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+                    "torch_threads": 1},
     }
     (out / "training.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     return model_path
