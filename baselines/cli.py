@@ -3,6 +3,8 @@
 Subcommands:
   evaluate    run the evaluation protocol (default: the reference MPC policy on
               seed_straight, 5 episodes), print a table, write JSON/CSV/Markdown
+  train       PPO with stable-baselines3 from a configs/ppo/*.yaml file
+  compare     evaluation files in, one Markdown/CSV table and a chart out
   plots       the five reference plots of one logged episode (trajectory, velocity
               tracking, landing funnel, filter performance, tracking errors)
   video       one episode to MP4: onboard camera with detections, chase view, overlay
@@ -136,9 +138,17 @@ def build_parser() -> argparse.ArgumentParser:
     p_eval.add_argument("--name", default="evaluation",
                         help="file name stem of the outputs (default: evaluation)")
     p_eval.set_defaults(func=_cmd_evaluate)
+    from baselines.compare import add_compare_arguments, run_compare
     from baselines.plots import add_plots_arguments, run_plots
+    from baselines.train import add_train_arguments, run_train
     from baselines.video import add_video_arguments, run_video
 
+    p_train = sub.add_parser("train", help="train PPO from a hyperparameter file")
+    add_train_arguments(p_train)
+    p_train.set_defaults(func=run_train)
+    p_compare = sub.add_parser("compare", help="one table and chart from evaluation files")
+    add_compare_arguments(p_compare)
+    p_compare.set_defaults(func=run_compare)
     p_plots = sub.add_parser("plots", help="the five reference plots of one episode",
                              description="Plot a logged episode (--log) or record one first.")
     add_plots_arguments(p_plots)

@@ -124,7 +124,7 @@ def _bar_chart(policies, scenarios, cells, png_path: Path) -> None:
     from matplotlib.figure import Figure
 
     width_in = 2.0 + len(scenarios) * max(1.2, 0.45 * len(policies))
-    figure = Figure(figsize=(max(6.0, width_in), 4.5), constrained_layout=True)
+    figure = Figure(figsize=(max(6.0, width_in), 5.0), constrained_layout=True)
     FigureCanvasAgg(figure)
     axis = figure.subplots()
     width = 0.8 / len(policies)
@@ -134,15 +134,21 @@ def _bar_chart(policies, scenarios, cells, png_path: Path) -> None:
         summaries = [cells[(policy, scenarios[j])] for j in present]
         rates = np.array([100 * s["success_rate"] for s in summaries])
         bounds = np.array([s["success_rate_wilson95"] for s in summaries]).reshape(-1, 2) * 100
-        yerr = np.vstack([rates - bounds[:, 0], bounds[:, 1] - rates]) if present else None
-        axis.bar(x[present] + (i - (len(policies) - 1) / 2) * width, rates, width, yerr=yerr,
-                 capsize=3, label=policy)
+        # Clipped at 0: the rounded interval can sit a hair inside the rate (1.0 - 1e-16).
+        yerr = (np.clip(np.vstack([rates - bounds[:, 0], bounds[:, 1] - rates]), 0, None)
+                if present else None)
+        centres = x[present] + (i - (len(policies) - 1) / 2) * width
+        axis.bar(centres, rates, width, yerr=yerr, capsize=3, label=policy)
+        for centre, rate in zip(centres, rates, strict=True):  # readable even at 0 %
+            axis.text(centre, 1.5, f"{rate:.0f}", ha="center", va="bottom", fontsize="x-small")
     axis.set_xticks(x, scenarios, rotation=20 if len(scenarios) > 4 else 0)
+    axis.set_xlim(-0.5, len(scenarios) - 0.5)
     axis.set_ylabel("success rate (%)")
     axis.set_ylim(0, 105)
     axis.grid(axis="y", alpha=0.3)
-    axis.legend(loc="lower right", fontsize="small")
-    axis.set_title("Landing success rate per scenario (error bars: Wilson 95 % interval)")
+    axis.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=min(3, len(policies)),
+                fontsize="small", frameon=False)
+    axis.set_title("Landing success per scenario (error bars: Wilson 95 %)", fontsize="medium")
     figure.savefig(png_path, dpi=100)
 
 

@@ -80,16 +80,10 @@ def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec.startswith("ppo:"):
-        path = Path(spec[4:])
-        if not path.exists() and not path.with_suffix(".zip").exists():
-            raise ValueError(f"PPO model file {str(path)!r} does not exist")
-        try:
-            from stable_baselines3 import PPO
-        except ImportError as error:  # pragma: no cover - depends on the extra
-            raise ImportError(
-                "loading a PPO model needs stable-baselines3: pip install -e '.[rl]'"
-            ) from error
-        return PPO.load(str(path), device="cpu")
+        from baselines.train import load_ppo_policy
+
+        # The model with its saved VecNormalize statistics and action rescaling.
+        return load_ppo_policy(spec[4:], env)
     raise ValueError(f"unknown policy {spec!r}; expected {POLICY_CHOICES}")
 
 
@@ -153,7 +147,12 @@ def evaluate(
 ) -> list[EpisodeRecord]:
     """Evaluate ``policy`` on ``episodes`` seeded episodes of ``scenario``."""
     seeds = episode_seeds(episodes, first_seed)
-    env = gym.make("MovingPadLanding-v0", scenario=scenario, obs_mode="sensors",
+    obs_mode = "sensors"
+    if isinstance(policy, str) and policy.startswith("ppo:") and policy_object is None:
+        from baselines.train import ppo_observation_mode
+
+        obs_mode = ppo_observation_mode(policy[4:])  # a state-based agent gets truth
+    env = gym.make("MovingPadLanding-v0", scenario=scenario, obs_mode=obs_mode,
                    tag_source=tag_source)
     try:
         agent = policy_object if policy_object is not None else make_policy(policy, env,

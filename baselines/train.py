@@ -54,11 +54,11 @@ from uav_land_env import ENV_ID, load_config
 from uav_land_env.env import ACTION_SCALES, TAG_SOURCES
 from uav_land_env.observations import OBSERVATION_LAYOUTS
 
-RL_EXTRA_HINT = "PPO training needs stable-baselines3 and torch: pip install -e '.[rl]'"
+RL_EXTRA_HINT = "PPO training and loading need stable-baselines3 and torch: pip install -e '.[rl]'"
 #: Training envs are seeded from here on, so they never replay the protocol's episodes
 #: (baselines.evaluate seeds episode i with i); the eval callback uses its own range.
 TRAIN_SEED_BASE = 1_000_000
-EVAL_SEED_BASE = 2_000_000
+EVAL_SEED_BASE = 1_000_000_000
 TRAINABLE_OBS_MODES = ("state", "sensors")
 ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
 SUCCESS_WINDOW = 100  # episodes in the rolling success rate (as SB3's stats window)
@@ -395,8 +395,10 @@ def make_vec_env(
     ``env_kwargs``: ``gym.make`` arguments of ``MovingPadLanding-v0`` (``obs_mode``,
     ``scenario``, ``tag_source``, ``action_scale``, ``overrides``) plus ``max_episode_steps``.
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
-
+    try:
+        from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+    except ImportError as error:  # pragma: no cover - depends on the extra
+        raise ImportError(RL_EXTRA_HINT) from error
     factories = [partial(_make_env, dict(env_kwargs)) for _ in range(n_envs)]
     venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else DummyVecEnv(factories)
     if monitor_file is not None:
@@ -843,7 +845,10 @@ def _obs_mode_of(space: gym.spaces.Space) -> str | None:
 
 def ppo_observation_mode(path: str | Path) -> str:
     """The ``obs_mode`` ("state" or "sensors") a saved PPO model was trained on."""
-    from stable_baselines3.common.save_util import load_from_zip_file
+    try:
+        from stable_baselines3.common.save_util import load_from_zip_file
+    except ImportError as error:  # pragma: no cover - depends on the extra
+        raise ImportError(RL_EXTRA_HINT) from error
 
     model_path = resolve_model_path(path)
     data, _, _ = load_from_zip_file(str(model_path), device="cpu")
