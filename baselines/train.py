@@ -690,8 +690,11 @@ def train(
         torch.set_num_threads(threads_before)
     monitors = [(start, out / "monitor" / f"stage{i}.monitor.csv")
                 for i, start in enumerate(curriculum.actual_starts) if start is not None]
-    curve = plot_learning_curve(monitors, out / "learning_curve.png",
-                                out / "eval" / "evaluations.npz")
+    eval_kwargs = _eval_env_kwargs(hp)
+    curve = plot_learning_curve(
+        monitors, out / "learning_curve.png", out / "eval" / "evaluations.npz",
+        eval_label=f"eval on {eval_kwargs['scenario']} (deterministic)",
+    )
     record = {
         "command": command or (f"train({str(config_path)!r}, timesteps={timesteps}, "
                                f"n_envs={n_envs}, out_dir={str(out_dir)!r}, seed={seed})"),
@@ -752,9 +755,10 @@ def _rolling_mean(values: np.ndarray, window: int) -> np.ndarray:
 
 def plot_learning_curve(
     stage_monitors: list[tuple[int, Path]], png_path: Path, evaluations: Path | None = None,
+    eval_label: str = "eval (deterministic)",
 ) -> Path:
     """Episode return and success rate vs timesteps from Monitor logs (one per stage,
-    each with the timestep its stage began at), plus EvalCallback's mean return if given."""
+    each with the timestep its stage began at), plus EvalCallback's results if given."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -781,10 +785,10 @@ def plot_learning_curve(
         data = np.load(evaluations)
         if data["timesteps"].size:
             top.errorbar(data["timesteps"], data["results"].mean(axis=1),
-                         yerr=data["results"].std(axis=1), fmt="o", label="eval (deterministic)")
+                         yerr=data["results"].std(axis=1), fmt="o", label=eval_label)
             if "successes" in data and data["successes"].size:
                 bottom.plot(data["timesteps"], 100 * data["successes"].mean(axis=1), "o",
-                            label="eval (deterministic)")
+                            label=eval_label)
     for start, _ in stage_monitors[1:]:
         for axis in (top, bottom):
             axis.axvline(start, color="grey", linestyle="--", linewidth=0.8)
