@@ -147,7 +147,7 @@ def evaluate(
 ) -> list[EpisodeRecord]:
     """Evaluate ``policy`` on ``episodes`` seeded episodes of ``scenario``."""
     seeds = episode_seeds(episodes, first_seed)
-    obs_mode = "sensors"
+    obs_mode = getattr(policy_object, "obs_mode", "sensors")
     if isinstance(policy, str) and policy.startswith("ppo:") and policy_object is None:
         from baselines.train import ppo_observation_mode
 

@@ -308,6 +308,17 @@ def test_compare_table_cells_and_chart(evaluation_files, tmp_path):
     assert format_cell(None) == "-"
 
 
+def test_compare_chart_with_rounded_intervals(tmp_path):
+    # 0/10 and 9/10: the float interval ends sit 1e-17 beyond the rate (negative error bars).
+    groups = [records_for("random", "seed_straight", ["crashed"] * 10, [None] * 10),
+              records_for("random", "circle", ["landed"] * 9 + ["crashed"], [0.02] * 9 + [None])]
+    path = write_evaluation([r for g in groups for r in g], [summarize(g) for g in groups],
+                            tmp_path / "e")["json"]
+    paths = compare([path], tmp_path / "cmp")
+    assert "| random | 0 [0, 28] / - | 90 [60, 98] / 2.0 |" in paths["md"].read_text()
+    assert paths["png"].read_bytes()[:8] == PNG_MAGIC
+
+
 def compare_args(*argv):
     return add_compare_arguments(argparse.ArgumentParser()).parse_args(list(argv))
 
