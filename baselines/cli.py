@@ -20,24 +20,10 @@ import sys
 import time
 from collections.abc import Sequence
 
+from baselines.arguments import non_negative_int, positive_int
 
-def _int_at_least(minimum: int, what: str):
-    """An argparse type: an integer >= ``minimum``, with a message that says so."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
-        return value
-
-    return parse
-
-
-_positive_int = _int_at_least(1, "a positive integer")
-_non_negative_int = _int_at_least(0, "an integer >= 0")
+_positive_int = positive_int
+_non_negative_int = non_negative_int
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:

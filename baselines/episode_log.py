@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 
 import uav_land_env  # noqa: F401  (registers the env id)
+from baselines.arguments import non_negative_int, positive_int
 
 LOG_FORMAT_VERSION = 1
 #: Order of the rover EKF's state and of its covariance diagonal.
@@ -370,24 +371,8 @@ def _optional_float(value: Any) -> float | None:
 
 
 # ---------------------------------------------------------------------- command line
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
+_positive_int = positive_int
+_non_negative_int = non_negative_int
 
 
 def add_episode_arguments(parser: argparse.ArgumentParser, tag_source: str) -> None:

@@ -50,6 +50,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from baselines.arguments import non_negative_int, positive_int
 from uav_land_env import ENV_ID, load_config
 from uav_land_env.env import ACTION_SCALES, TAG_SOURCES
 from uav_land_env.observations import OBSERVATION_LAYOUTS
@@ -938,27 +939,8 @@ def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
 
 
 # ----------------------------------------------------------------------------- command line
-def _positive_int(text: str) -> int:
-    try:  # 200000, or 2e5 as RL Zoo files write it
-        number = float(text)
-        value = int(number) if number.is_integer() else None
-    except (ValueError, OverflowError):
-        value = None
-    if value is None:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
+_positive_int = positive_int
+_non_negative_int = non_negative_int
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
