@@ -22,8 +22,6 @@ from collections.abc import Sequence
 
 from baselines.arguments import non_negative_int, positive_int
 
-_positive_int = positive_int
-_non_negative_int = non_negative_int
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -112,9 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_eval.add_argument("--scenario", action="append",
                         help="scenario name or YAML path; repeat for several "
                         "(default: seed_straight)")
-    p_eval.add_argument("--episodes", type=_positive_int, default=5,
+    p_eval.add_argument("--episodes", type=positive_int, default=5,
                         help="episodes per scenario (default: 5)")
-    p_eval.add_argument("--seed", type=_non_negative_int, default=0,
+    p_eval.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of the first episode (default: 0)")
     p_eval.add_argument("--tag-source", default="geometric", choices=["geometric", "render"],
                         help="geometric (analytic, fast; default) or render (camera image + "
@@ -147,9 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_smoke = sub.add_parser("smoke", help="fly short scripted episodes to check the install")
     p_smoke.add_argument("--scenario", default="seed_straight",
                          help="scenario name or YAML path (default: seed_straight)")
-    p_smoke.add_argument("--episodes", type=_positive_int, default=2,
+    p_smoke.add_argument("--episodes", type=positive_int, default=2,
                          help="number of episodes (default: 2)")
-    p_smoke.add_argument("--max-steps", type=_positive_int, default=400,
+    p_smoke.add_argument("--max-steps", type=positive_int, default=400,
                          help="steps per episode at 20 Hz (default: 400 = 20 s)")
     p_smoke.add_argument("--seed", type=int, default=0, help="first episode seed (default: 0)")
     p_smoke.set_defaults(func=_cmd_smoke)

@@ -371,8 +371,6 @@ def _optional_float(value: Any) -> float | None:
 
 
 # ---------------------------------------------------------------------- command line
-_positive_int = positive_int
-_non_negative_int = non_negative_int
 
 
 def add_episode_arguments(parser: argparse.ArgumentParser, tag_source: str) -> None:
@@ -383,12 +381,12 @@ def add_episode_arguments(parser: argparse.ArgumentParser, tag_source: str) -> N
     """
     parser.add_argument("--scenario", default=None,
                         help=f"scenario name or YAML path (default: {DEFAULT_SCENARIO})")
-    parser.add_argument("--seed", type=_non_negative_int, default=None,
+    parser.add_argument("--seed", type=non_negative_int, default=None,
                         help="episode seed (default: 0)")
     parser.add_argument("--tag-source", default=tag_source, choices=["geometric", "render"],
                         help=f"geometric (analytic) or render (camera image + detector); "
                         f"default: {tag_source}")
-    parser.add_argument("--max-steps", type=_positive_int, default=None,
+    parser.add_argument("--max-steps", type=positive_int, default=None,
                         help="stop the episode after this many 20 Hz steps (default: run to "
                         "its end)")
 

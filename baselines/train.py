@@ -939,22 +939,20 @@ def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
 
 
 # ----------------------------------------------------------------------------- command line
-_positive_int = positive_int
-_non_negative_int = non_negative_int
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-land train``."""
     parser.add_argument("--config", required=True,
                         help="RL Zoo-style hyperparameter YAML, e.g. configs/ppo/ppo_state.yaml")
-    parser.add_argument("--timesteps", type=_positive_int, default=None,
+    parser.add_argument("--timesteps", type=positive_int, default=None,
                         help="total env steps (default: the file's n_timesteps; 2e5 works)")
-    parser.add_argument("--n-envs", type=_positive_int, default=None,
+    parser.add_argument("--n-envs", type=positive_int, default=None,
                         help="parallel envs, one process each (default: the file's n_envs; "
                         f"'auto' there = one per core, {os.cpu_count()} here)")
     parser.add_argument("--out", default=None,
                         help="output folder (default: runs/<config file name>)")
-    parser.add_argument("--seed", type=_non_negative_int, default=0,
+    parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of PPO and of the training envs (default: 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
