@@ -23,7 +23,6 @@ from collections.abc import Sequence
 from baselines.arguments import non_negative_int, positive_int
 
 
-
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
