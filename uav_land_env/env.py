@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from uav_land_env.config import EnvConfig, load_config
-from uav_land_env.frames import quat_to_rotation_matrix, rotation_matrix_to_quat
+from uav_land_env.frames import rotation_matrix_to_quat
 from uav_land_env.observations import OBS_MODES, ObservationPacker
 from uav_land_env.reward import REWARD_TERMS, reward_terms
 from uav_land_env.sensors.camera_sensor import CameraSensor
@@ -479,4 +479,4 @@ def _canonical_quat(q) -> np.ndarray:
     return -q if q[3] < 0 else q
 
 
-__all__ = ["MovingPadLandingEnv", "OUTCOMES", "quat_to_rotation_matrix"]
+__all__ = ["MovingPadLandingEnv", "OUTCOMES"]
