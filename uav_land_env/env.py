@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from uav_land_env.config import EnvConfig, load_config
-from uav_land_env.frames import rotation_matrix_to_quat
+from uav_land_env.frames import enu_to_ned_fast, quat_normalize, rotation_matrix_to_quat
 from uav_land_env.observations import OBS_MODES, ObservationPacker
 from uav_land_env.reward import REWARD_TERMS, reward_terms
 from uav_land_env.sensors.camera_sensor import CameraSensor
@@ -353,7 +353,7 @@ class MovingPadLandingEnv(gym.Env):
             values = {
                 "drone_position_m": position,
                 "drone_velocity_mps": velocity,
-                "drone_quaternion_xyzw": _canonical_quat(sim.drone_quaternion_xyzw),
+                "drone_quaternion_xyzw": quat_normalize(sim.drone_quaternion_xyzw),
                 "drone_angular_velocity_radps": rates,
                 "rover_position_m": pad_origin,
                 "rover_velocity_mps": (rover_v[0], rover_v[1], 0.0),
@@ -471,12 +471,7 @@ class MovingPadLandingEnv(gym.Env):
 
 
 def _enu_to_ned_tuple(v: np.ndarray) -> tuple[float, float, float]:
-    return (float(v[1]), float(v[0]), float(-v[2]))
-
-
-def _canonical_quat(q) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    return -q if q[3] < 0 else q
+    return enu_to_ned_fast(float(v[0]), float(v[1]), float(v[2]))
 
 
 __all__ = ["MovingPadLandingEnv", "OUTCOMES"]
