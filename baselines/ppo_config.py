@@ -1,0 +1,320 @@
+"""Validation of the RL Zoo-style PPO hyperparameter files (``configs/ppo/*.yaml``).
+
+:func:`load_hyperparameters` reads one file and checks every key and value, naming the
+file, the key and what would be accepted; the training code in :mod:`baselines.train`
+only ever sees validated settings with defaults filled in.
+"""
+
+from __future__ import annotations
+
+import ast
+import difflib
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from uav_land_env import ENV_ID, load_config
+from uav_land_env.env import ACTION_SCALES, TAG_SOURCES
+from uav_land_env.observations import OBSERVATION_LAYOUTS
+
+ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
+TRAINABLE_OBS_MODES = ("state", "sensors")
+# ----------------------------------------------------------------------------- validation
+_PPO_INT_KEYS = {"n_steps": 2, "batch_size": 2, "n_epochs": 1, "sde_sample_freq": -1}
+_PPO_FLOAT_KEYS = {  # key: (low, high, low inclusive)
+    "gamma": (0.0, 1.0, False), "gae_lambda": (0.0, 1.0, True), "ent_coef": (0.0, 1.0, True),
+    "vf_coef": (0.0, 10.0, True), "max_grad_norm": (0.0, 1e3, False),
+}
+_PPO_SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+_PPO_BOOL_KEYS = ("normalize_advantage", "use_sde")
+PPO_KEYS = (*_PPO_INT_KEYS, *_PPO_FLOAT_KEYS, *_PPO_SCHEDULE_KEYS, *_PPO_BOOL_KEYS, "target_kl")
+TOP_LEVEL_KEYS = (
+    "n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", *PPO_KEYS, "env_kwargs",
+    "curriculum", "eval_freq", "n_eval_episodes", "eval_scenario", "checkpoint_freq",
+)
+ENV_KWARGS_KEYS = ("obs_mode", "scenario", "tag_source", "action_scale", "overrides",
+                   "max_episode_steps")
+STAGE_KEYS = ("start_timesteps", "scenario", "overrides", "max_episode_steps")
+NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "norm_obs_keys",
+                  "epsilon")
+POLICY_KWARGS_KEYS = ("net_arch", "activation_fn", "log_std_init", "ortho_init",
+                      "share_features_extractor", "full_std")
+
+
+def _unknown_keys(where: str, keys, allowed) -> None:
+    unknown = [k for k in keys if k not in allowed]
+    if unknown:
+        hints = []
+        for key in unknown:
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hints.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        raise ValueError(f"{where}: unknown key(s) {', '.join(hints)}; allowed: "
+                         f"{', '.join(allowed)}")
+
+
+def _int(where: str, value: Any, low: int) -> int:
+    # YAML reads 1e6 as a string and 1.0e6 as a float: accept integral floats.
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{where} must be an integer >= {low}, got {value!r}")
+    return value
+
+
+def _float(where: str, value: Any, low: float, high: float, low_inclusive: bool = True) -> float:
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+          and (value >= low if low_inclusive else value > low) and value <= high)
+    if not ok:
+        bracket = "[" if low_inclusive else "("
+        raise ValueError(f"{where} must be a number in {bracket}{low}, {high}], got {value!r}")
+    return float(value)
+
+
+def _bool(where: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"{where} must be true or false, got {value!r}")
+    return value
+
+
+def _schedule(where: str, value: Any) -> float | str:
+    """A positive number, or RL Zoo's ``"lin_<start>"`` (linear decay to 0)."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        try:
+            start = float(value[4:])
+        except ValueError:
+            start = -1.0
+        if not (math.isfinite(start) and start > 0):
+            raise ValueError(f"{where}: {value!r} must be 'lin_<positive number>', e.g. lin_3e-4")
+        return value
+    return _float(where, value, 0.0, 10.0, low_inclusive=False)
+
+
+def _literal_call(node: ast.AST) -> Any:
+    """``ast.literal_eval`` that also reads ``dict(a=1)`` and ``nn.Tanh`` (as its name)."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
+        if node.args or any(k.arg is None for k in node.keywords):
+            raise ValueError("dict(...) must use keyword arguments only")
+        return {k.arg: _literal_call(k.value) for k in node.keywords}
+    if isinstance(node, ast.Dict):
+        pairs = zip(node.keys, node.values, strict=True)
+        return {_literal_call(k): _literal_call(v) for k, v in pairs}
+    if isinstance(node, ast.List):
+        return [_literal_call(e) for e in node.elts]
+    if isinstance(node, ast.Attribute):  # nn.Tanh, th.nn.ReLU, torch.nn.ELU
+        return node.attr
+    return ast.literal_eval(node)
+
+
+def _parse_mapping_text(where: str, text: str) -> dict[str, Any]:
+    try:
+        value = _literal_call(ast.parse(text.strip(), mode="eval").body)
+    except (SyntaxError, ValueError) as error:
+        raise ValueError(f"{where}: cannot read {text!r} as a dict ({error})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be a mapping or a dict(...) string, got {text!r}")
+    return value
+
+
+def _net_arch(where: str, value: Any) -> list[int] | dict[str, list[int]]:
+    def layers(name: str, sizes: Any) -> list[int]:
+        if not isinstance(sizes, list):
+            raise ValueError(f"{name} must be a list of layer sizes, got {sizes!r}")
+        return [_int(f"{name}[{i}]", size, 1) for i, size in enumerate(sizes)]
+
+    if isinstance(value, dict):
+        _unknown_keys(where, value, ("pi", "vf"))
+        return {key: layers(f"{where}.{key}", value.get(key, [])) for key in ("pi", "vf")}
+    return layers(where, value)
+
+
+def _policy_kwargs(where: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if isinstance(value, str):
+        value = _parse_mapping_text(where, value)
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be a mapping or a dict(...) string, got {value!r}")
+    _unknown_keys(where, value, POLICY_KWARGS_KEYS)
+    out: dict[str, Any] = {}
+    for key, item in value.items():
+        if key == "net_arch":
+            out[key] = _net_arch(f"{where}.net_arch", item)
+        elif key == "activation_fn":
+            name = str(item).rsplit(".", 1)[-1]
+            match = {a.lower(): a for a in ACTIVATIONS}.get(name.lower())
+            if match is None:
+                raise ValueError(f"{where}.activation_fn must be one of {', '.join(ACTIVATIONS)} "
+                                 f"(torch.nn), got {item!r}")
+            out[key] = match
+        elif key == "log_std_init":
+            out[key] = _float(f"{where}.log_std_init", item, -10.0, 5.0)
+        else:
+            out[key] = _bool(f"{where}.{key}", item)
+    return out
+
+
+def _normalize(where: str, value: Any, obs_mode: str) -> dict[str, Any] | bool:
+    """RL Zoo's ``normalize``: true / false, or VecNormalize keyword arguments."""
+    if value is None or value is False:
+        return False
+    if value is True:
+        value = {}
+    if isinstance(value, str):
+        value = _parse_mapping_text(where, value)
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be true, false or a mapping of VecNormalize arguments, "
+                         f"got {value!r}")
+    _unknown_keys(where, value, NORMALIZE_KEYS)
+    out: dict[str, Any] = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0,
+                           "clip_reward": 10.0, "epsilon": 1e-8}
+    for key in ("norm_obs", "norm_reward"):
+        if key in value:
+            out[key] = _bool(f"{where}.{key}", value[key])
+    for key in ("clip_obs", "clip_reward"):
+        if key in value:
+            out[key] = _float(f"{where}.{key}", value[key], 0.0, 1e6, low_inclusive=False)
+    if "epsilon" in value:
+        out["epsilon"] = _float(f"{where}.epsilon", value["epsilon"], 0.0, 1.0, False)
+    keys = tuple(OBSERVATION_LAYOUTS[obs_mode])
+    chosen = value.get("norm_obs_keys")
+    if chosen is not None:
+        if not isinstance(chosen, list) or not chosen:
+            raise ValueError(f"{where}.norm_obs_keys must be a non-empty list, got {chosen!r}")
+        _unknown_keys(f"{where}.norm_obs_keys (obs_mode {obs_mode!r})", chosen, keys)
+    out["norm_obs_keys"] = list(chosen) if chosen is not None else list(keys)
+    return out
+
+
+def _env_kwargs(where: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be a mapping with at least obs_mode, got {value!r}")
+    _unknown_keys(where, value, ENV_KWARGS_KEYS)
+    out = {"obs_mode": value.get("obs_mode"), "scenario": value.get("scenario", "seed_straight"),
+           "tag_source": value.get("tag_source", "geometric"),
+           "action_scale": value.get("action_scale", "normalized"),
+           "overrides": dict(value.get("overrides") or {}),
+           "max_episode_steps": value.get("max_episode_steps")}
+    if out["obs_mode"] not in TRAINABLE_OBS_MODES:
+        raise ValueError(f"{where}.obs_mode must be 'state' or 'sensors' (an MLP policy; 'rgb' "
+                         f"needs a CNN), got {out['obs_mode']!r}")
+    if out["tag_source"] not in TAG_SOURCES:
+        raise ValueError(f"{where}.tag_source must be one of {TAG_SOURCES}, got "
+                         f"{out['tag_source']!r}")
+    if out["action_scale"] not in ACTION_SCALES:
+        raise ValueError(f"{where}.action_scale must be one of {ACTION_SCALES}, got "
+                         f"{out['action_scale']!r}")
+    if not isinstance(value.get("overrides") or {}, Mapping):
+        raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
+    if out["max_episode_steps"] is not None:
+        out["max_episode_steps"] = _int(f"{where}.max_episode_steps", out["max_episode_steps"], 1)
+    return out
+
+
+def _stage(where: str, value: Any, base: dict[str, Any]) -> dict[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{where} must be a mapping with start_timesteps and scenario")
+    _unknown_keys(where, value, STAGE_KEYS)
+    for key in ("start_timesteps", "scenario"):
+        if key not in value:
+            raise ValueError(f"{where} needs {key!r}")
+    if not isinstance(value.get("overrides") or {}, Mapping):
+        raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
+    stage = {"start_timesteps": _int(f"{where}.start_timesteps", value["start_timesteps"], 0),
+             "scenario": value["scenario"],
+             "overrides": {**base["overrides"], **(value.get("overrides") or {})},
+             "max_episode_steps": base["max_episode_steps"]}
+    if value.get("max_episode_steps") is not None:
+        stage["max_episode_steps"] = _int(f"{where}.max_episode_steps",
+                                          value["max_episode_steps"], 1)
+    return stage
+
+
+def _check_scenario(where: str, scenario: Any, overrides: dict[str, Any]) -> None:
+    try:
+        load_config(scenario, overrides)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{where}: {error}") from None
+
+
+def load_hyperparameters(path: str | Path) -> dict[str, Any]:
+    """Read and validate an RL Zoo-style PPO file; unknown keys or bad values: ``ValueError``.
+
+    Returns the env id's mapping with defaults filled in: ``normalize`` as VecNormalize
+    keyword arguments (or ``False``), ``policy_kwargs`` as a mapping (activation by name),
+    ``curriculum`` as a list of stages (one stage from ``env_kwargs`` if there is none).
+    """
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f"malformed YAML in {path}: {error}") from None
+    if not isinstance(data, dict) or list(data) != [ENV_ID]:
+        found = list(data) if isinstance(data, dict) else type(data).__name__
+        raise ValueError(f"{path}: the file must hold one top-level key, the env id {ENV_ID!r} "
+                         f"(RL Zoo layout), got {found!r}")
+    raw = data[ENV_ID]
+    where = f"{path}: {ENV_ID}"
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where} must be a mapping of hyperparameters")
+    _unknown_keys(where, raw, TOP_LEVEL_KEYS)
+    for key in ("n_timesteps", "policy", "env_kwargs"):
+        if key not in raw:
+            raise ValueError(f"{where}: missing required key {key!r}")
+    if raw["policy"] != "MultiInputPolicy":
+        raise ValueError(f"{where}.policy must be 'MultiInputPolicy' (Dict observations), "
+                         f"got {raw['policy']!r}")
+    env_kwargs = _env_kwargs(f"{where}.env_kwargs", raw["env_kwargs"])
+    hp: dict[str, Any] = {
+        "n_timesteps": _int(f"{where}.n_timesteps", raw["n_timesteps"], 1),
+        "policy": raw["policy"],
+        "n_envs": raw.get("n_envs", "auto"),
+        "normalize": _normalize(f"{where}.normalize", raw.get("normalize"),
+                                env_kwargs["obs_mode"]),
+        "policy_kwargs": _policy_kwargs(f"{where}.policy_kwargs", raw.get("policy_kwargs")),
+        "env_kwargs": env_kwargs,
+    }
+    if hp["n_envs"] != "auto":
+        hp["n_envs"] = _int(f"{where}.n_envs (or 'auto' = one per core)", hp["n_envs"], 1)
+    for key, low in _PPO_INT_KEYS.items():
+        if key in raw:
+            hp[key] = _int(f"{where}.{key}", raw[key], low)
+    for key, (low, high, inclusive) in _PPO_FLOAT_KEYS.items():
+        if key in raw:
+            hp[key] = _float(f"{where}.{key}", raw[key], low, high, inclusive)
+    for key in _PPO_SCHEDULE_KEYS:
+        if key in raw and not (key == "clip_range_vf" and raw[key] is None):
+            hp[key] = _schedule(f"{where}.{key}", raw[key])
+    for key in _PPO_BOOL_KEYS:
+        if key in raw:
+            hp[key] = _bool(f"{where}.{key}", raw[key])
+    if raw.get("target_kl") is not None:
+        hp["target_kl"] = _float(f"{where}.target_kl", raw["target_kl"], 0.0, 10.0, False)
+    stages_raw = raw.get("curriculum")
+    if stages_raw is None:
+        stages_raw = [{"start_timesteps": 0, "scenario": env_kwargs["scenario"]}]
+    if not isinstance(stages_raw, list) or not stages_raw:
+        raise ValueError(f"{where}.curriculum must be a non-empty list of stages")
+    stages = [_stage(f"{where}.curriculum[{i}]", s, env_kwargs) for i, s in enumerate(stages_raw)]
+    starts = [s["start_timesteps"] for s in stages]
+    if starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
+        raise ValueError(f"{where}.curriculum: start_timesteps must begin at 0 and increase, "
+                         f"got {starts}")
+    for i, stage in enumerate(stages):
+        _check_scenario(f"{where}.curriculum[{i}]", stage["scenario"], stage["overrides"])
+    hp["curriculum"] = stages
+    hp["eval_freq"] = _int(f"{where}.eval_freq", raw.get("eval_freq", 50_000), 0)
+    hp["n_eval_episodes"] = _int(f"{where}.n_eval_episodes", raw.get("n_eval_episodes", 10), 1)
+    hp["checkpoint_freq"] = _int(f"{where}.checkpoint_freq", raw.get("checkpoint_freq", 500_000),
+                                 0)
+    if raw.get("eval_scenario") is not None:
+        _check_scenario(f"{where}.eval_scenario", raw["eval_scenario"], env_kwargs["overrides"])
+        hp["eval_scenario"] = raw["eval_scenario"]
+    return hp
+
+
+# ----------------------------------------------------------------------------- environments
