@@ -27,6 +27,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 from _common import RESULTS_DIR, machine_facts  # noqa: E402
 
+from uav_land_env.frames import rotation_z  # noqa: E402
 from uav_land_env.sensors.calibration import (  # noqa: E402
     FITTED_MODEL_FILE,
     HEIGHT_BINS_M,
@@ -47,8 +48,7 @@ def geometric_on_views(samples, model, seed: int):
     rng = np.random.default_rng(seed)
     probabilities, errors = [], []
     for body, R_world_body, rover_yaw in samples.poses:
-        c, s = np.cos(rover_yaw), np.sin(rover_yaw)
-        R_world_pad = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        R_world_pad = rotation_z(rover_yaw)
         pad = np.array([0.0, 0.0, PAD_TOP_M])
         probabilities.append(sensor.detection_probability(body, R_world_body, pad, R_world_pad))
         block = sensor.measure(0.0, rng, body, R_world_body, R_world_body, pad, R_world_pad)

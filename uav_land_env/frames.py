@@ -242,6 +242,12 @@ def quat_ned_frd_to_enu_flu(q_ned_frd: ArrayLike) -> NDArray[np.float64]:
     return rotation_matrix_to_quat(rotation_ned_frd_to_enu_flu(quat_to_rotation_matrix(q_ned_frd)))
 
 
+def rotation_z(yaw_rad: float) -> NDArray[np.float64]:
+    """Rotation matrix of a yaw about the world z axis (a level body, pad or rover)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def tilt_angle_rad(q: ArrayLike) -> float:
     """Angle between the body's up axis and the world's up axis (either frame pair)."""
     x, y, _, _ = (float(c) for c in np.asarray(q, dtype=float))

@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 from scipy.optimize import minimize
 
-from uav_land_env.frames import euler_to_quat, quat_to_rotation_matrix, wrap_angle
+from uav_land_env.frames import euler_to_quat, quat_to_rotation_matrix, rotation_z, wrap_angle
 from uav_land_env.sensors.camera import CameraConfig
 from uav_land_env.sensors.detector import BundleDetector, DetectorConfig
 from uav_land_env.sensors.geometric_tags import GeometricTagModelConfig
@@ -107,8 +107,7 @@ def sample_views(
     for lo, hi in iterator:
         height = rng.uniform(lo, hi)
         body, R_world_body, rover_yaw = _view_pose(rng, camera, height, max_tilt_rad)
-        c, s = math.cos(rover_yaw), math.sin(rover_yaw)
-        R_world_pad = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        R_world_pad = rotation_z(rover_yaw)
         pad_origin = np.array([0.0, 0.0, PAD_TOP_M])
         cam_pos, R_world_camera = camera.camera_pose_world(body, R_world_body)
         image = renderer.render(cam_pos, R_world_camera, (0.0, 0.0), rover_yaw)

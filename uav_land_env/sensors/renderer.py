@@ -47,6 +47,7 @@ import math
 import cv2
 import numpy as np
 
+from uav_land_env.frames import rotation_z
 from uav_land_env.sensors.camera import CameraConfig
 from uav_land_env.sensors.tag_bundle import PAD_TEXTURE_PX_PER_M, TagBundleConfig
 from uav_land_env.sim.world import PAD_THICKNESS_M, ROVER_CHASSIS_CLEARANCE_M
@@ -176,11 +177,6 @@ def _footprint_m(H_plane_image: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return footprint
 
 
-def _rotation_z(yaw_rad: float) -> np.ndarray:
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 class HomographyRenderer:
     """Exact pinhole images of the ground, rover roof and tag pad; see the module docstring.
 
@@ -269,7 +265,7 @@ class HomographyRenderer:
         image = np.empty(shape, dtype=np.uint8)
 
         self._draw_ground(image, K, c, R)
-        R_world_rover = _rotation_z(rover_yaw_rad)
+        R_world_rover = rotation_z(rover_yaw_rad)
         rover = np.array([rover_xy_m[0], rover_xy_m[1], 0.0])
         if c[2] > self.chassis_bottom_m:
             self._draw_walls(image, K, c, R, rover, R_world_rover)

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uav_land_env.frames import quat_to_rotation_matrix_fast
+from uav_land_env.frames import quat_to_rotation_matrix_fast, rotation_z
 from uav_land_env.sim.airframe import Airframe
 from uav_land_env.sim.autopilot import GRAVITY_MPS2, Autopilot, FlightMode
 from uav_land_env.sim.battery import Battery
@@ -240,10 +240,7 @@ class Simulation:
     def pad_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """``(origin_world_m, R_world_pad)`` of the pad frame (landing point, x forward)."""
         x, y = self.rover.position_m
-        yaw = self.rover.yaw_rad
-        c, s = math.cos(yaw), math.sin(yaw)
-        rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        return np.array([x, y, self._landing_height]), rotation
+        return np.array([x, y, self._landing_height]), rotation_z(self.rover.yaw_rad)
 
     def pad_offset_xy(self, point_world) -> tuple[float, float]:
         """Horizontal offset of a world point from the landing point, in pad axes."""
