@@ -8,7 +8,7 @@ Subcommands:
   plots       the five reference plots of one logged episode (trajectory, velocity
               tracking, landing funnel, filter performance, tracking errors)
   video       one episode to MP4: onboard camera with detections, chase view, overlay
-  scenarios   list the shipped scenarios with their descriptions
+  scenarios   list the shipped scenarios and suites with their descriptions
   smoke       fly a few short episodes with a simple scripted climb-and-chase and print
               what happened (a check that the installation works)
 """
@@ -26,12 +26,19 @@ from baselines.arguments import non_negative_int, positive_int
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from tqdm import tqdm
+
     from baselines.evaluate import evaluate, summarize, summary_table, write_evaluation
 
-    scenarios = args.scenario or ["seed_straight"]
     records, summaries = [], []
     try:
-        for scenario in scenarios:
+        if args.suite is not None:
+            from baselines.suites import load_suite
+
+            scenarios = list(load_suite(args.suite).scenarios)
+        else:
+            scenarios = args.scenario or ["seed_straight"]
+        for scenario in tqdm(scenarios, desc="scenarios", disable=len(scenarios) < 2):
             scenario_records = evaluate(args.policy, scenario, args.episodes, args.seed,
                                         tag_source=args.tag_source)
             records += scenario_records
@@ -48,11 +55,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(_: argparse.Namespace) -> int:
+    from baselines.suites import available_suites, load_suite
     from uav_land_env import available_scenarios, load_config
 
     for name in available_scenarios():
         description = " ".join(load_config(name).description.split())
         print(f"{name:18s} {description}")
+    print("\nsuites (uav-land evaluate --suite NAME):")
+    for name in available_suites():
+        print(f"{name:18s} {', '.join(load_suite(name).scenarios)}")
     return 0
 
 
@@ -106,9 +117,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p_eval.add_argument("--policy", default="reference",
                         help="reference (the MPC pipeline, default), random, or ppo:PATH")
-    p_eval.add_argument("--scenario", action="append",
-                        help="scenario name or YAML path; repeat for several "
-                        "(default: seed_straight)")
+    where = p_eval.add_mutually_exclusive_group()
+    where.add_argument("--scenario", action="append",
+                       help="scenario name or YAML path; repeat for several "
+                       "(default: seed_straight; `uav-land scenarios` lists them)")
+    where.add_argument("--suite",
+                       help="a suite of scenarios from configs/suites/ (standard: every "
+                       "scenario; smoke: two quick ones) or a suite YAML path")
     p_eval.add_argument("--episodes", type=positive_int, default=5,
                         help="episodes per scenario (default: 5)")
     p_eval.add_argument("--seed", type=non_negative_int, default=0,

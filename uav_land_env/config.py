@@ -161,7 +161,9 @@ class RewardConfig:
 
     Attributes:
         progress_weight: per metre of approach to the landing point.
-        tracking_weight: per step above the pad with the tag in view (at best).
+        tracking_weight: per step descending above the pad with the tag in view (at best).
+        tracking_descent_rate_mps: descent rate relative to the pad that earns the full
+            tracking term (slower descents earn proportionally less, hovering nothing).
         smoothness_weight: per squared change of the normalised action.
         time_penalty: per step.
         success_bonus: on ``landed``.
@@ -173,6 +175,7 @@ class RewardConfig:
 
     progress_weight: float = 1.0
     tracking_weight: float = 0.05
+    tracking_descent_rate_mps: float = 0.5
     smoothness_weight: float = 0.02
     time_penalty: float = 0.01
     success_bonus: float = 50.0
@@ -185,6 +188,8 @@ class RewardConfig:
         for f in dataclasses.fields(self):
             check_range(f"reward.{f.name}", getattr(self, f.name), 0.0, 1e6)
         check_range("reward.accuracy_scale_m", self.accuracy_scale_m, 1e-4, 10.0)
+        check_range("reward.tracking_descent_rate_mps", self.tracking_descent_rate_mps,
+                    0.01, 10.0)
 
 
 @dataclass(frozen=True)

@@ -266,9 +266,12 @@ class MovingPadLandingEnv(gym.Env):
         horizontal_error = math.hypot(pos[0] - pad_origin[0], pos[1] - pad_origin[1])
         height = pos[2] - cfg.airframe.leg_length_m - pad_origin[2]
         change = (clipped - self._previous_action) / self._action_high
+        # The pad moves in the plane only, so the drone's downward speed is the relative one.
+        descent_rate = -float(sim.drone_velocity_mps[2])
         terms = reward_terms(
             cfg.reward, self._previous_distance_m, distance, horizontal_error, height,
-            bool(self._last_tag_block["tag_visible"][0] > 0.5), change, outcome, touchdown_error,
+            bool(self._last_tag_block["tag_visible"][0] > 0.5), descent_rate, change, outcome,
+            touchdown_error,
         )
         self._previous_distance_m = distance
         self._previous_action = clipped

@@ -5,9 +5,14 @@ term                   value per step
 =====================  ==========================================================================
 ``reward_progress``    ``progress_weight * (d_prev - d)``, d = distance from the feet to the
                        landing point (potential-based: it cannot be farmed by hovering)
-``reward_tracking``    ``tracking_weight * max(0, 1 - e / e_max)`` while the tag is in view, e =
-                       horizontal error to the landing point, e_max = max(0.2, 0.4 h) the
-                       reference funnel's allowed error at height h above the pad
+``reward_tracking``    ``tracking_weight * max(0, 1 - e / e_max) * min(1, max(0, w) / w_ref)``
+                       while the tag is in view: e = horizontal error to the landing point,
+                       e_max = max(0.2, 0.4 h) the reference funnel's allowed error at height
+                       h above the pad, w = descent rate relative to the pad (m/s, down
+                       positive), w_ref = ``tracking_descent_rate_mps``. It pays for
+                       descending inside the funnel, never for hovering: a per-step reward
+                       for merely staying over the pad made PPO hover until the time limit
+                       (0 landings in 2 M steps, results/models/ppo_state_2m)
 ``reward_smoothness``  ``-smoothness_weight * |(a - a_prev) / a_max|^2``
 ``reward_time``        ``-time_penalty``
 ``reward_success``     on ``landed``: ``success_bonus + accuracy_bonus * exp(-err / scale)``
@@ -33,13 +38,18 @@ def reward_terms(
     horizontal_error_m: float,
     height_above_pad_m: float,
     tag_visible: bool,
+    descent_rate_mps: float,
     action_change_normalised: np.ndarray,
     outcome: str | None,
     touchdown_error_m: float | None,
 ) -> dict[str, float]:
     """Every term of the reward for one step, keyed ``reward_<term>``."""
     allowed_error = max(0.2, 0.4 * max(height_above_pad_m, 0.0))
-    tracking = max(0.0, 1.0 - horizontal_error_m / allowed_error) if tag_visible else 0.0
+    tracking = 0.0
+    if tag_visible:
+        closeness = max(0.0, 1.0 - horizontal_error_m / allowed_error)
+        descending = min(1.0, max(0.0, descent_rate_mps) / config.tracking_descent_rate_mps)
+        tracking = closeness * descending
     success = 0.0
     if outcome == "landed" and touchdown_error_m is not None:
         success = config.success_bonus + config.accuracy_bonus * math.exp(

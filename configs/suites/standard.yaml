@@ -1,0 +1,13 @@
+description: >
+  Every scenario of the benchmark, each evaluated on the protocol's seeded episodes
+  (seeds 0, 1, 2, ...): the reference system's straight drive, faster and curved rover
+  paths, stop-and-go, fully random drives, and the disturbance and fault scenarios.
+  `uav-land evaluate --suite standard --episodes 100`.
+scenarios:
+  - seed_straight
+  - straight_fast
+  - circle
+  - figure8
+  - lane_change
+  - stop_and_go
+  - random
