@@ -4,9 +4,8 @@
 #   uav-land train --config configs/ppo/ppo_state.yaml --out runs/ppo_state
 # Validated by baselines.train.load_hyperparameters (unknown keys fail, with a suggestion).
 MovingPadLanding-v0:
-  # 5 M steps = 69 h of simulated flight; at ~1.3 k steps/s on 2 cores about 1 h, scaling
-  # with cores (n_envs: auto). The state policy needs no memory, so this is its budget.
-  n_timesteps: !!float 5e6
+  # 2 M steps = 28 h of simulated flight, about 40 min at ~900 steps/s on 2 cores.
+  n_timesteps: !!float 2e6
   policy: MultiInputPolicy  # the observation is a Dict of float32 Boxes
   # One env process per core. The rollout is n_steps x n_envs steps, so it grows with the
   # machine; batch_size divides it for any n_envs.
@@ -41,40 +40,62 @@ MovingPadLanding-v0:
   clip_range: 0.2
   vf_coef: 0.5
   max_grad_norm: 0.5
-  # Separate 128x128 tanh actor and critic. log_std_init -1 (std 0.37 of the normalised
-  # range = 4.4 m/s horizontally): the default std 1 (12 m/s) makes early episodes fly
-  # off at full speed, and the autopilot clips such noise anyway.
+  # Separate 128x128 tanh actor and critic. log_std_init -2.3 (std 0.1 of the normalised
+  # range = 1.2 m/s horizontally, 0.3 m/s vertically): touchdown tolerates ~1 m/s of
+  # relative speed (crash_impact_speed_mps), and with std 0.37 (log_std -1) or 0.22 (-1.5)
+  # exploration noise alone crashed every touchdown, so PPO learnt to never touch down.
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), activation_fn=nn.Tanh,
-    log_std_init=-1.0, ortho_init=True)"
+    log_std_init=-2.3, ortho_init=True)"
   env_kwargs:
     obs_mode: state
     scenario: airborne_random
     tag_source: geometric  # only the reward's "tag in view" term reads it in state mode
     action_scale: normalized  # Box(-1, 1) scaled by the autopilot limits
-    overrides: {}
+    # Reward weights for learning (the benchmark's success metric does not depend on them):
+    # progress x5 so approaching dominates the action-noise penalties; a crash costs 10,
+    # not 50, and time 0.02 per step: with a crash dearer than a slow timeout PPO learnt to
+    # hover forever rather than risk a touchdown (0 landings in 2 M steps). Measured in
+    # 150 k-step trials from just above a stopped pad: 0 % -> 50 % success.
+    overrides: {reward.progress_weight: 5.0, reward.smoothness_weight: 0.005,
+                reward.tracking_weight: 0.1, reward.crash_penalty: 10.0,
+                reward.off_pad_penalty: 10.0, reward.time_penalty: 0.02}
     # 30 s per episode for the airborne stages: the reference lands in ~20 s from the
     # ground, 5-10 s from the air; hovering beyond that teaches nothing.
     max_episode_steps: 600
   # Curriculum: each stage starts at its start_timesteps (checked at rollout ends) and
   # runs until the next; stages past the total budget are skipped. Observation and
   # action spaces stay the same, so one policy and one VecNormalize span all stages.
+  # The rover speeds up stage by stage: the untrained policy's zero action means "stand
+  # still", so over a moving rover it loses the pad before it learns anything.
   curriculum:
-    # 1. Start in the air within 3 m of the pad, moving with the rover: learn to track
-    #    and touch down (the scenario made for this).
+    # 1. Just above a stopped rover's pad (0.6-2 m): learn to descend and touch down.
     - start_timesteps: 0
       scenario: airborne_random
-    # 2. Farther and higher: learn to catch up (offsets up to 10 m, heights up to 10 m).
-    - start_timesteps: 1500000
+      overrides: {task.airborne_height_m: [1.0, 2.5], task.airborne_offset_m: 0.5,
+                  rover.speed_mps: 0.0, rover.speed_jitter_mps: 0.0}
+      max_episode_steps: 300
+    # 2. Above a slow rover (0-1 m/s): learn to match its velocity.
+    - start_timesteps: 150000
       scenario: airborne_random
-      overrides: {task.airborne_offset_m: 10.0, task.airborne_height_m: [2.0, 10.0]}
-      max_episode_steps: 900
-    # 3. The evaluation setting: disarmed on the ground at home, every trajectory kind.
-    #    60 s episodes (the reference needs ~20 s; the registered limit is 120 s).
-    - start_timesteps: 3000000
+      overrides: {task.airborne_height_m: [1.0, 3.0], task.airborne_offset_m: 1.0,
+                  rover.speed_mps: 0.5, rover.speed_jitter_mps: 0.5}
+      max_episode_steps: 300
+    # 3. Higher, farther, every trajectory kind at 0.5-3.5 m/s (the scenario's defaults).
+    - start_timesteps: 400000
+      scenario: airborne_random
+      max_episode_steps: 600
+    # 4. The evaluation setting from the ground at home, first with slow rovers ...
+    - start_timesteps: 900000
+      scenario: random
+      overrides: {rover.speed_mps: 1.0, rover.speed_jitter_mps: 0.5}
+      max_episode_steps: 1200
+    # 5. ... then every trajectory kind at 0.5-3.5 m/s (60 s episodes; the reference
+    #    lands in ~20 s; the registered limit is 120 s).
+    - start_timesteps: 1400000
       scenario: random
       max_episode_steps: 1200
-  # EvalCallback: every 50 k steps, 10 seeded episodes (the same ones each time) of the
+  # EvalCallback: every 100 k steps, 10 seeded episodes (the same ones each time) of the
   # last stage's setting; the best mean return is kept in best/ with its statistics.
-  eval_freq: 50000
+  eval_freq: 100000
   n_eval_episodes: 10
   checkpoint_freq: 500000
