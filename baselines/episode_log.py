@@ -299,6 +299,14 @@ def record_episode(
     """
     seed = check_seed(seed)
     max_steps = check_max_steps(max_steps)
+    if isinstance(policy, str) and policy.startswith("ppo:"):
+        from baselines.train import ppo_observation_mode
+
+        if ppo_observation_mode(policy[4:]) != "sensors":
+            raise ValueError(
+                f"{policy!r} was trained on state observations; an episode log records the "
+                "sensors observation (raw GPS, tag block) its plots compare with the truth: "
+                "log a sensors agent (configs/ppo/ppo_sensors.yaml) or the reference policy")
     env = gym.make("MovingPadLanding-v0", scenario=scenario, tag_source=tag_source,
                    obs_mode="rgb" if video else "sensors")
     try:

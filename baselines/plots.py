@@ -313,6 +313,9 @@ def add_plots_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a saved episode log (.npz); without it one episode is recorded "
                         "(and saved as OUT/episode.npz)")
     add_episode_arguments(parser, tag_source="geometric")
+    parser.add_argument("--policy", default="reference",
+                        help="reference (default; with its telemetry: EKF, funnel, phases), "
+                        "random or ppo:PATH of an agent trained on sensors observations")
     parser.add_argument("--out", default="results/plots",
                         help="output folder (default: results/plots)")
 
@@ -330,14 +333,16 @@ def run_plots(args: argparse.Namespace) -> int:
         if args.log is not None:
             given = [f"--{name.replace('_', '-')}" for name in ("scenario", "seed", "max_steps")
                      if getattr(args, name) is not None]
+            if args.policy != "reference":
+                given.append("--policy")
             if given:
                 return fail(f"--log reads a recorded episode; {', '.join(given)} would record "
                             "a new one: give one or the other")
             log = EpisodeLog.load(args.log)
         else:
             scenario, seed = episode_arguments(args)
-            log = record_episode(scenario, seed, tag_source=args.tag_source,
-                                 max_steps=args.max_steps)
+            log = record_episode(scenario, seed, policy=args.policy,
+                                 tag_source=args.tag_source, max_steps=args.max_steps)
             log.save(out_dir / "episode.npz")
         paths = make_reference_plots(log, out_dir)
     except (ValueError, TypeError) as error:

@@ -171,6 +171,8 @@ def test_run_plots_from_a_saved_log(short_log: EpisodeLog, tmp_path: Path,
         (["--log", "{tmp}/missing.npz"], "missing.npz' does not exist"),
         (["--scenario", "no_such_scenario"], "unknown scenario 'no_such_scenario'"),
         (["--log", "{tmp}/x.npz", "--seed", "3"], "give one or the other"),
+        (["--log", "{tmp}/x.npz", "--policy", "random"], "give one or the other"),
+        (["--policy", "ppo:{tmp}/none.zip"], "none.zip"),
     ],
 )
 def test_run_plots_bad_input_exits_2(argv: list[str], message: str, tmp_path: Path,
@@ -179,6 +181,14 @@ def test_run_plots_bad_input_exits_2(argv: list[str], message: str, tmp_path: Pa
     assert run_plots(parse(add_plots_arguments, argv)) == 2
     error = capsys.readouterr().err
     assert error.startswith("uav-land plots: error:") and message in error
+
+
+def test_run_plots_records_a_random_policy_episode(tmp_path: Path) -> None:
+    argv = ["--policy", "random", "--max-steps", "30", "--out", str(tmp_path / "random")]
+    assert run_plots(parse(add_plots_arguments, argv)) == 0
+    assert EpisodeLog.load(tmp_path / "random" / "episode.npz").policy == "random"
+    assert sorted(p.name for p in (tmp_path / "random").iterdir()) == sorted(
+        [*PLOT_NAMES, "episode.json", "episode.npz"])
 
 
 def test_make_reference_plots_refuses_a_file_as_folder(landing_log: EpisodeLog,
