@@ -9,7 +9,9 @@ arguments meet exactly the same rover trajectories, start jitters and sensor noi
 Per episode (:class:`EpisodeRecord`): seed, outcome, touchdown error, impact speed, time
 to land, fraction of steps with the tag in view, policy compute per step. Per scenario
 (:func:`summarize`): success rate with its Wilson 95 % interval, touchdown-error median
-and p95, outcome counts. :func:`write_evaluation` stores JSON, CSV and a Markdown table.
+and p95, outcome counts, and the safe-end rate (``landed`` or ``aborted``: an abort that
+returned home and landed there is not a success, but it is not a failure either; the
+fault scenarios are judged by it). :func:`write_evaluation` stores JSON, CSV and a Markdown table.
 
 Example::
 
@@ -37,6 +39,7 @@ from tqdm import tqdm
 import uav_land_env  # noqa: F401  (registers the env id)
 
 POLICY_CHOICES = "reference | random | ppo:PATH"
+SAFE_OUTCOMES = ("landed", "aborted")
 Z_95 = 1.959963984540054
 
 
@@ -47,7 +50,9 @@ class EpisodeRecord:
     policy: str
     scenario: str
     seed: int
-    outcome: str  # landed, crashed, landed_off_pad, out_of_bounds, battery_depleted, timeout
+    # landed, aborted (returned home and landed there), crashed, landed_off_pad,
+    # out_of_bounds, battery_depleted, timeout
+    outcome: str
     success: bool
     touchdown_error_m: float | None
     impact_speed_mps: float | None
@@ -188,6 +193,7 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
     low, high = wilson_interval(successes, n)
     errors = np.array([r.touchdown_error_m for r in records if r.touchdown_error_m is not None])
     times = [r.time_to_land_s for r in records if r.time_to_land_s is not None]
+    safe = sum(r.outcome in SAFE_OUTCOMES for r in records)
     return {
         "policy": records[0].policy,
         "scenario": records[0].scenario,
@@ -195,6 +201,9 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
         "successes": successes,
         "success_rate": successes / n,
         "success_rate_wilson95": [low, high],
+        "aborts": sum(r.outcome == "aborted" for r in records),
+        "safe_end_rate": safe / n,
+        "safe_end_rate_wilson95": list(wilson_interval(safe, n)),
         "touchdown_error_median_m": float(np.median(errors)) if errors.size else None,
         "touchdown_error_p95_m": float(np.percentile(errors, 95)) if errors.size else None,
         "touchdown_error_max_m": float(errors.max()) if errors.size else None,
@@ -213,19 +222,20 @@ def summary_table(summaries: Sequence[dict[str, Any]]) -> str:
     """Markdown table, one row per (policy, scenario)."""
     lines = [
         "| policy | scenario | episodes | success % [Wilson 95 %] | error median / p95 (cm) "
-        "| time to land (s) | tag in view | failures |",
-        "|---|---|---|---|---|---|---|---|",
+        "| time to land (s) | tag in view | aborted | failures |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
         low, high = s["success_rate_wilson95"]
         failures = ", ".join(f"{k} {v}" for k, v in sorted(s["outcomes"].items())
-                             if k != "landed") or "-"
+                             if k not in SAFE_OUTCOMES) or "-"
         lines.append(
             f"| {s['policy']} | {s['scenario']} | {s['episodes']} | "
             f"{100 * s['success_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}] | "
             f"{_fmt(s['touchdown_error_median_m'], 100)} / "
             f"{_fmt(s['touchdown_error_p95_m'], 100)} | {_fmt(s['time_to_land_median_s'])} | "
-            f"{100 * s['tag_in_view_fraction_mean']:.0f} % | {failures} |"
+            f"{100 * s['tag_in_view_fraction_mean']:.0f} % | {s['outcomes'].get('aborted', 0)} "
+            f"| {failures} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -80,8 +80,12 @@ def test_shipped_configs_load(obs_mode):
     assert hp["n_steps"] % hp["batch_size"] == 0
     assert 0.99 <= hp["gamma"] < 1.0
     stages = hp["curriculum"]
-    assert stages[0] == {"start_timesteps": 0, "scenario": "airborne_random", "overrides": {},
-                         "max_episode_steps": 600}
+    # Starts in the air just above a stopped rover; the env-wide reward overrides reach
+    # every stage.
+    first = stages[0]
+    assert (first["start_timesteps"], first["scenario"]) == (0, "airborne_random")
+    assert first["overrides"]["rover.speed_mps"] == 0.0
+    assert all(s["overrides"]["reward.crash_penalty"] == 10.0 for s in stages)
     assert stages[-1]["scenario"] == "random"  # ends on the evaluation's ground start
     assert [s["start_timesteps"] for s in stages] == sorted(s["start_timesteps"] for s in stages)
     assert stages[-1]["start_timesteps"] < hp["n_timesteps"]
