@@ -1,0 +1,106 @@
+"""Robustness: the reference policy (and PPO agents) in every disturbance and fault scenario.
+
+100 seeded episodes (seeds 0..99, the evaluation protocol) per scenario; per scenario the
+landings, the aborts (returned home and landed there: the failsafe's correct answer, e.g.
+to a low battery), and the failures by category. Goal: in every fault scenario at least
+95 % of the episodes end ``landed`` or ``aborted``, and none ``crashed``. Writes
+``results/robustness.md`` and ``results/benchmarks/robustness.json``.
+
+    python benchmarks/robustness.py                          # reference, 100 episodes
+    python benchmarks/robustness.py --episodes 10 --policy ppo:results/models/ppo_sensors
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from baselines.arguments import positive_int  # noqa: E402
+from baselines.evaluate import evaluate, summarize  # noqa: E402
+from benchmarks._common import machine_facts, markdown_table, write_results  # noqa: E402
+
+FAULT_SCENARIOS = ("windy", "gps_degraded", "tag_occlusion", "link_loss", "low_battery",
+                   "randomized")
+SAFE_GOAL = 0.95
+
+
+def _job(policy: str, scenario: str, episodes: int) -> tuple[str, str, list, float]:
+    start = time.perf_counter()
+    records = evaluate(policy, scenario, episodes, 0, progress=False)
+    return policy, scenario, records, time.perf_counter() - start
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--policy", action="append",
+                        help="reference (default), random or ppo:PATH; repeat for several")
+    parser.add_argument("--scenario", action="append",
+                        help=f"scenario(s) (default: {', '.join(FAULT_SCENARIOS)})")
+    parser.add_argument("--episodes", type=positive_int, default=100,
+                        help="episodes per scenario (default: 100)")
+    parser.add_argument("--workers", type=positive_int, default=2,
+                        help="parallel evaluation processes (default: 2)")
+    parser.add_argument("--out", default=str(ROOT / "results" / "robustness.md"),
+                        help="Markdown report (default: results/robustness.md)")
+    args = parser.parse_args(argv)
+    policies = args.policy or ["reference"]
+    scenarios = args.scenario or list(FAULT_SCENARIOS)
+    results: dict[tuple[str, str], list] = {}
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        futures = [pool.submit(_job, p, s, args.episodes) for p in policies for s in scenarios]
+        for future in tqdm(as_completed(futures), total=len(futures), desc="policy x scenario"):
+            try:
+                policy, scenario, records, _ = future.result()
+            except (ValueError, TypeError) as error:
+                parser.error(str(error))
+            results[(policy, scenario)] = records
+    elapsed = time.perf_counter() - start
+    rows, summaries = [], []
+    for policy in policies:
+        for scenario in scenarios:
+            summary = summarize(results[(policy, scenario)])
+            summaries.append(summary)
+            outcomes = summary["outcomes"]
+            n = summary["episodes"]
+            failures = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())
+                                 if k not in ("landed", "aborted")) or "-"
+            low, high = summary["safe_end_rate_wilson95"]
+            met = summary["safe_end_rate"] >= SAFE_GOAL and not outcomes.get("crashed")
+            rows.append([
+                policy, scenario, n, outcomes.get("landed", 0), outcomes.get("aborted", 0),
+                f"{100 * summary['safe_end_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}]",
+                failures, "yes" if met else "**no**",
+            ])
+    table = markdown_table(
+        ["policy", "scenario", "episodes", "landed", "aborted",
+         "landed or aborted % [Wilson 95 %]", "failures", "goal met"], rows)
+    command = "python benchmarks/robustness.py " + " ".join(argv or sys.argv[1:])
+    facts = machine_facts()
+    report = (
+        "# Robustness: disturbances, faults and randomisation\n\n"
+        f"`{command.strip()}` (commit {facts['commit']}, {elapsed / 60:.1f} min with "
+        f"{args.workers} workers). Seeds 0..{args.episodes - 1} per scenario. Goal: at least "
+        f"{100 * SAFE_GOAL:.0f} % of the episodes `landed` or `aborted` (returned home and "
+        "landed there) and none `crashed`.\n\n" + table
+    )
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(report)
+    write_results("robustness", {"command": command.strip(), "machine": facts,
+                                 "wall_time_s": elapsed, "summaries": summaries}, report)
+    print(report)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
