@@ -26,6 +26,7 @@ from typing import Any
 
 import yaml
 
+from uav_land_env.randomization import RandomizationConfig, check_randomization_fits
 from uav_land_env.sensors.calibration import fitted_tag_model
 from uav_land_env.sensors.camera import CameraConfig
 from uav_land_env.sensors.camera_effects import CameraEffectsConfig
@@ -37,7 +38,9 @@ from uav_land_env.sensors.tag_bundle import TagBundleConfig
 from uav_land_env.sim.airframe import AirframeConfig
 from uav_land_env.sim.autopilot import AutopilotConfig
 from uav_land_env.sim.battery import BatteryConfig
+from uav_land_env.sim.faults import FaultsConfig
 from uav_land_env.sim.rover import RoverConfig
+from uav_land_env.sim.wind import WindConfig
 from uav_land_env.validation import (
     check_choice,
     check_int_range,
@@ -119,6 +122,8 @@ class TaskConfig:
         landed_max_tilt_rad: tilt allowed at landing.
         max_altitude_m: above this height the episode ends ``out_of_bounds``.
         max_rover_distance_m: horizontal distance to the rover that ends it likewise.
+        home_radius_m: a landing on the ground within this horizontal distance of the home
+            point (world origin) is ``aborted`` (returned to launch), not ``landed_off_pad``.
     """
 
     start: str = "ground"
@@ -134,6 +139,7 @@ class TaskConfig:
     landed_max_tilt_rad: float = 0.35
     max_altitude_m: float = 30.0
     max_rover_distance_m: float = 100.0
+    home_radius_m: float = 2.0
 
     def __post_init__(self) -> None:
         check_choice("task.start", self.start, ("ground", "airborne"))
@@ -151,6 +157,7 @@ class TaskConfig:
         check_range("task.landed_max_tilt_rad", self.landed_max_tilt_rad, 0.0, self.crash_tilt_rad)
         check_range("task.max_altitude_m", self.max_altitude_m, 5.0, 500.0)
         check_range("task.max_rover_distance_m", self.max_rover_distance_m, 5.0, 10000.0)
+        check_range("task.home_radius_m", self.home_radius_m, 0.0, 100.0)
         if high > self.max_altitude_m:
             raise ValueError("task.airborne_height_m must stay below task.max_altitude_m")
 
@@ -171,6 +178,9 @@ class RewardConfig:
         accuracy_scale_m: touchdown error that earns 1/e of the accuracy bonus.
         crash_penalty: on ``crashed``, ``out_of_bounds`` and ``battery_depleted``.
         off_pad_penalty: on ``landed_off_pad``.
+        abort_penalty: on ``aborted`` (returned home and landed there): small, so that a
+            safe abort is worth more than a crash or an off-pad landing but never more
+            than a landing.
     """
 
     progress_weight: float = 1.0
@@ -183,6 +193,7 @@ class RewardConfig:
     accuracy_scale_m: float = 0.05
     crash_penalty: float = 50.0
     off_pad_penalty: float = 25.0
+    abort_penalty: float = 5.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -218,11 +229,17 @@ class EnvConfig:
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    # Off by default: no fault, and the env skips fault handling altogether.
+    faults: FaultsConfig = field(default_factory=FaultsConfig)
+    # Off by default: calm air, and every episode flies the nominal configuration.
+    wind: WindConfig = field(default_factory=WindConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not isinstance(self.description, str):
             raise TypeError("name and description must be strings")
         check_rates(self.sensors, self.sim.control_hz)
+        check_randomization_fits(self.randomization, self.airframe)
         bundle_x, bundle_y = self.bundle.pad_size_m
         roof_x, roof_y = self.rover.roof_size_m
         if bundle_x > roof_x + 1e-9 or bundle_y > roof_y + 1e-9:

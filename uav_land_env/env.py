@@ -12,8 +12,10 @@ import numpy as np
 from gymnasium import spaces
 
 from uav_land_env.config import EnvConfig, load_config
+from uav_land_env.fault_injection import FRAME_DROPPED, FRAME_OK, make_fault_injector
 from uav_land_env.frames import enu_to_ned_fast, quat_normalize, rotation_matrix_to_quat
 from uav_land_env.observations import OBS_MODES, ObservationPacker
+from uav_land_env.randomization import draw_randomization, episode_config
 from uav_land_env.reward import REWARD_TERMS, reward_terms
 from uav_land_env.sensors.camera_sensor import CameraSensor
 from uav_land_env.sensors.geometric_tags import GeometricTagSensor
@@ -25,7 +27,8 @@ from uav_land_env.sim.simulation import Simulation
 DEFAULT_MAX_EPISODE_STEPS = 2400
 TAG_SOURCES = ("geometric", "render")
 ACTION_SCALES = ("physical", "normalized")
-OUTCOMES = ("landed", "crashed", "landed_off_pad", "out_of_bounds", "battery_depleted")
+OUTCOMES = ("landed", "crashed", "landed_off_pad", "out_of_bounds", "battery_depleted",
+            "aborted")
 
 
 class MovingPadLandingEnv(gym.Env):
@@ -77,9 +80,35 @@ class MovingPadLandingEnv(gym.Env):
     Termination (``info["outcome"]``): ``landed`` (stable contact on the pad, upright,
     low relative speed; ``info["is_success"]`` and ``info["touchdown_error_m"]``),
     ``crashed`` (hard impact, body contact, excessive tilt), ``landed_off_pad`` (came to
-    rest on the ground or on the roof outside the pad), ``out_of_bounds`` (too high or too
-    far from the rover), ``battery_depleted``. Truncation only by the registered time
-    limit (2400 steps, 120 s).
+    rest on the ground or on the roof outside the pad), ``aborted`` (came to rest on the
+    ground within ``task.home_radius_m``, 2 m, of the home point after having flown: a
+    return to launch, a safe end that is neither a success nor a failure;
+    ``info["is_success"]`` is False), ``out_of_bounds`` (too high or too far from the
+    rover), ``battery_depleted``. "Came to rest" is the same rule for every surface:
+    ``task.landed_settle_time_s`` of contact, relative speed and tilt within
+    ``task.landed_max_*``. Truncation only by the registered time limit (2400 steps,
+    120 s).
+
+    ## Faults
+    ``config.faults`` schedules sensor, link, battery and rover faults (off by default;
+    :mod:`uav_land_env.sim.faults` lists them and how they are timed, and
+    :mod:`uav_land_env.fault_injection` how each is injected). Their draws come from a
+    seed sequence of their own, so enabling one changes no other random draw. The faults
+    active at an observation's time are in ``info["faults"]`` (a sorted tuple of names,
+    empty when none), never in the observation: a policy sees only their effects (stale
+    measurements, a missing tag, the autopilot's mode after a link loss).
+
+    ## Wind and Domain Randomisation
+    ``config.wind`` (off by default; :mod:`uav_land_env.sim.wind`) adds a mean wind,
+    low-altitude Dryden-type turbulence and 1-cosine gusts. It acts only through the drag
+    on the air-relative velocity; the autopilot is not told it, and ``info["wind_mps"]``
+    reports the ENU wind at the drone. ``config.randomization`` (off by default;
+    :mod:`uav_land_env.randomization`) draws per episode the mass, inertia, motor constant
+    and lag, drag, the true camera intrinsics and mount, sensor noise levels and the
+    rover's speed and path shape, reported in ``info["randomization"]`` on reset.
+    ``env.unwrapped.config`` stays the nominal, public calibration (the camera the
+    onboard tag chain believes in, the autopilot's airframe). Both draw from child
+    generators of ``np_random``, so enabling them shifts no other random draw.
 
     ## Arguments
     ```python
@@ -90,7 +119,9 @@ class MovingPadLandingEnv(gym.Env):
                    overrides={"rover.speed_mps": 2.0})
     ```
     ``scenario``: a name in ``configs/scenarios/`` (``seed_straight``, ``straight_fast``,
-    ``circle``, ``figure8``, ``lane_change``, ``stop_and_go``, ``random``) or a YAML path.
+    ``circle``, ``figure8``, ``lane_change``, ``stop_and_go``, ``random``; the fault
+    scenarios ``gps_degraded``, ``tag_occlusion``, ``link_loss``, ``low_battery``) or a
+    YAML path.
     ``tag_source``: ``"geometric"`` (analytic projection with a detectability and noise
     model fitted to the real detector; fast, for RL) or ``"render"`` (the camera image is
     rendered and OpenCV's AprilTag detector and PnP run on it).
@@ -137,6 +168,8 @@ class MovingPadLandingEnv(gym.Env):
         if config is not None and not isinstance(config, EnvConfig):
             raise TypeError(f"config must be an EnvConfig, got {type(config).__name__}")
         self.config = config if config is not None else load_config(scenario, overrides)
+        # What this episode flies: the nominal config, or its domain-randomised draw.
+        self._episode_config = self.config
         self.obs_mode = obs_mode
         self.tag_source = tag_source
         self.render_mode = render_mode
@@ -172,12 +205,15 @@ class MovingPadLandingEnv(gym.Env):
         self._steps = 0
         self._outcome: str | None = None
         self._closed = False
+        self._faults = None  # a FaultInjector while the episode has faults configured
+        self._episode_index = 0  # episodes since the last seeded reset (faults' stream)
 
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
+        self._episode_index = 0 if seed is not None else self._episode_index + 1
         rng = self.np_random
         cfg = self.config
         task = cfg.task
@@ -186,7 +222,11 @@ class MovingPadLandingEnv(gym.Env):
         )
         duration_s = max_steps * cfg.sim.control_dt_s + 5.0
         sim = self._sim
-        sim.reset_rover(rng, duration_s)
+        # Wind and randomisation draw from child generators of their own: switching them on
+        # does not shift any other random draw of the episode.
+        wind_rng, randomization_rng = _child_generators(rng, 2)
+        randomization = self._randomize(randomization_rng)
+        sim.reset_rover(rng, duration_s, self._episode_config.rover)
         yaw = task.drone_start_yaw_rad + task.drone_start_yaw_jitter_rad * rng.uniform(-1, 1)
         airborne = task.start == "airborne"
         # Both branches draw the same numbers, so the rest of the episode's randomness
@@ -203,6 +243,7 @@ class MovingPadLandingEnv(gym.Env):
             position = (0.0, 0.0, cfg.airframe.leg_length_m + 0.002)
             velocity = (0.0, 0.0, 0.0)
         sim.reset_drone(position, yaw, velocity, airborne)
+        sim.reset_wind(wind_rng)
         self._odometry.reset(rng)
         sim.autopilot.position_drift_ned_m = _enu_to_ned_tuple(self._odometry.drift_enu_m)
         self._rover_sensors.reset(rng, 0.0)
@@ -216,13 +257,21 @@ class MovingPadLandingEnv(gym.Env):
         self._outcome = None
         self._action_clipped_total = 0
         self._airborne_seen = airborne
+        # The episode's (possibly randomised) truth: the cover is drawn with the true camera.
+        self._faults = make_fault_injector(self._episode_config, rng, self._episode_index,
+                                           duration_s, sim, self._rover_sensors)
+        if self._faults is not None:
+            self._faults.start()
         self._rover_sensors.sample(
             0.0, cfg.sim.control_dt_s, rng, sim.rover.position_m,
             sim.rover.body_velocity_mps(), sim.rover.yaw_rate_radps,
         )
         obs = self._observe()
         self._previous_distance_m = self._distance_to_landing_point()
-        return obs, self._info({}, 0)
+        info = self._info({}, 0)
+        if randomization is not None:
+            info["randomization"] = randomization
+        return obs, info
 
     def step(
         self, action: Any
@@ -244,8 +293,10 @@ class MovingPadLandingEnv(gym.Env):
         sim = self._sim
         ap = sim.autopilot
         now = sim.time_s
-        ap.receive_setpoint(now, (float(clipped[0]), float(clipped[1]), float(clipped[2])),
-                            float(clipped[3]))
+        # A lost offboard link drops the setpoint; the autopilot's failsafe takes over.
+        if self._faults is None or self._faults.before_physics():
+            ap.receive_setpoint(now, (float(clipped[0]), float(clipped[1]),
+                                      float(clipped[2])), float(clipped[3]))
         ap.update_mode(now, sim.battery.soc)
         sim.advance()
         self._steps += 1
@@ -253,6 +304,8 @@ class MovingPadLandingEnv(gym.Env):
         dt = cfg.sim.control_dt_s
         self._odometry.advance(dt, rng)
         ap.position_drift_ned_m = _enu_to_ned_tuple(self._odometry.drift_enu_m)
+        if self._faults is not None:
+            self._faults.after_physics()
         self._rover_sensors.sample(
             sim.time_s, dt, rng, sim.rover.position_m, sim.rover.body_velocity_mps(),
             sim.rover.yaw_rate_radps,
@@ -302,6 +355,31 @@ class MovingPadLandingEnv(gym.Env):
             self._sim.close()
 
     # ------------------------------------------------------------------ internals
+    def _randomize(self, rng: np.random.Generator) -> dict[str, float] | None:
+        """Draw this episode's domain randomisation and hand it to the parts it changes.
+
+        The per-episode configuration goes to the airframe, the sensors, the tag sensor
+        (which keeps the nominal camera as its calibration) and the rover; ``self.config``
+        stays the public, nominal one.
+        """
+        cfg = self.config
+        if not cfg.randomization.enabled:
+            return None
+        values = draw_randomization(cfg.randomization, rng)
+        episode = episode_config(cfg, values)
+        self._episode_config = episode
+        self._sim.set_airframe(episode.airframe)
+        self._odometry.config = episode.sensors.drone_odometry
+        self._rover_sensors.config = episode.sensors
+        self._tag_sensor = GeometricTagSensor(
+            episode.camera, episode.bundle, episode.tag_model, calibration=cfg.camera
+        )
+        if self._camera is not None and cfg.randomization.randomizes_camera:
+            # Costs a renderer rebuild (about 0.1 s) per reset, only in render/rgb modes.
+            self._camera = CameraSensor(episode, self._sim.world.client_id,
+                                        calibration=cfg.camera)
+        return values
+
     def _validate_action(self, action: Any) -> np.ndarray:
         try:
             array = np.asarray(action, dtype=np.float64)
@@ -335,12 +413,19 @@ class MovingPadLandingEnv(gym.Env):
                 rng, position, rotation_true, velocity, rates, sim.rover.position_m,
                 sim.rover.yaw_rad, sim.rover.velocity_mps, float(pad_origin[2]),
             )
+        frame = FRAME_OK
+        if self._faults is not None:
+            image, frame = self._faults.camera_frame(image, position, rotation_true, pad_origin,
+                                                     pad_rotation)
         # The tag sensor runs in every mode: the reward's "tag in view" term needs it.
-        if self.tag_source == "render":
+        if self.tag_source == "render" and frame == FRAME_DROPPED:
+            tag_block = self._camera.no_detection(sim.time_s)
+        elif self.tag_source == "render":
             tag_block = self._camera.measure(sim.time_s, image, est_position, est_rotation)
         else:
             tag_block = self._tag_sensor.measure(
-                sim.time_s, rng, position, rotation_true, est_rotation, pad_origin, pad_rotation
+                sim.time_s, rng, position, rotation_true, est_rotation, pad_origin, pad_rotation,
+                occluded=frame != FRAME_OK,
             )
         self._last_tag_block = tag_block
         ap = sim.autopilot
@@ -418,6 +503,11 @@ class MovingPadLandingEnv(gym.Env):
                     if contact.surface == "pad":
                         dx, dy = sim.pad_offset_xy(pos)
                         return "landed", math.hypot(dx, dy)
+                    # Home is the world origin; a return to launch ends there.
+                    if contact.surface == "ground" and (
+                        math.hypot(pos[0], pos[1]) <= task.home_radius_m
+                    ):
+                        return "aborted", None
                     return "landed_off_pad", None
         if pos[2] > task.max_altitude_m:
             return "out_of_bounds", None
@@ -440,6 +530,8 @@ class MovingPadLandingEnv(gym.Env):
             "action_clipped_total": self._action_clipped_total,
             "tag_visible": bool(self._last_tag_block["tag_visible"][0] > 0.5),
             "rover_trajectory": sim.rover.kind,
+            "wind_mps": sim.wind_velocity_enu_mps,
+            "faults": () if self._faults is None else tuple(sorted(self._faults.active)),
         }
         for name in REWARD_TERMS:
             info[f"reward_{name}"] = terms.get(f"reward_{name}", 0.0)
@@ -471,6 +563,15 @@ class MovingPadLandingEnv(gym.Env):
         sim.world.client.resetDebugVisualizerCamera(
             6.0, math.degrees(sim.rover.yaw_rad) - 90.0, -30.0, list(sim.drone_position_m)
         )
+
+
+def _child_generators(rng: np.random.Generator, n: int) -> list[np.random.Generator]:
+    """``n`` independent generators derived from ``rng`` without drawing from it."""
+    try:
+        return rng.spawn(n)
+    except (TypeError, ValueError):
+        # A generator built without a seed sequence cannot spawn: seed children from it.
+        return [np.random.default_rng(int(seed)) for seed in rng.integers(0, 2**63, size=n)]
 
 
 def _enu_to_ned_tuple(v: np.ndarray) -> tuple[float, float, float]:

@@ -17,8 +17,15 @@ term                   value per step
 ``reward_time``        ``-time_penalty``
 ``reward_success``     on ``landed``: ``success_bonus + accuracy_bonus * exp(-err / scale)``
 ``reward_crash``       ``-crash_penalty`` on ``crashed``, ``out_of_bounds``,
-                       ``battery_depleted``; ``-off_pad_penalty`` on ``landed_off_pad``
+                       ``battery_depleted``; ``-off_pad_penalty`` on ``landed_off_pad``;
+                       ``-abort_penalty`` on ``aborted``
 =====================  ==========================================================================
+
+``aborted`` (returned to launch and landed at home) earns no success bonus and no crash
+penalty: it is the right end when a fault (a low battery) rules the landing out. Its small
+``abort_penalty`` (5, against 25 off the pad and 50 for a crash) keeps it from being a free
+way out of an episode where a landing was possible; flying home also loses the progress
+term's approach, so an abort never pays more than trying.
 """
 
 from __future__ import annotations
@@ -60,6 +67,8 @@ def reward_terms(
         crash = -config.crash_penalty
     elif outcome == "landed_off_pad":
         crash = -config.off_pad_penalty
+    elif outcome == "aborted":
+        crash = -config.abort_penalty
     return {
         "reward_progress": config.progress_weight * (previous_distance_m - distance_m),
         "reward_tracking": config.tracking_weight * tracking,

@@ -11,3 +11,9 @@ scenarios:
   - lane_change
   - stop_and_go
   - random
+  - windy
+  - randomized
+  - gps_degraded
+  - tag_occlusion
+  - link_loss
+  - low_battery

@@ -78,6 +78,11 @@ class CameraConfig:
             centre by default).
         near_clip_m: Points closer than this along the optical axis are treated as behind
             the camera (also the near plane a renderer should use).
+        principal_point_offset_px: ``(du, dv)`` of the principal point from the image
+            centre, within a quarter of the image width and height (0 for an ideal lens).
+        mount_rotation_rad: small ``(roll, pitch, yaw)`` of the camera mount about body
+            x, y, z (FLU), each in ``[-0.5, 0.5]`` rad, applied as ``Rz Ry Rx`` to the
+            straight-down mount; ``R_body_camera`` and ``camera_pose_world`` include it.
     """
 
     width_px: int = 640
@@ -85,12 +90,15 @@ class CameraConfig:
     hfov_rad: float = 1.74
     mount_position_body_m: tuple[float, float, float] = (0.0, 0.0, -0.10)
     near_clip_m: float = 0.01
+    principal_point_offset_px: tuple[float, float] = (0.0, 0.0)
+    mount_rotation_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     fx_px: float = field(init=False, repr=False, compare=False)
     fy_px: float = field(init=False, repr=False, compare=False)
     cx_px: float = field(init=False, repr=False, compare=False)
     cy_px: float = field(init=False, repr=False, compare=False)
     vfov_rad: float = field(init=False, repr=False, compare=False)
+    _R_body_camera: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_int_range("width_px", self.width_px, 16, MAX_IMAGE_WIDTH_PX)
@@ -101,17 +109,24 @@ class CameraConfig:
         mount = check_vector("mount_position_body_m", self.mount_position_body_m, 3, -2.0, 2.0)
         object.__setattr__(self, "mount_position_body_m", mount)
         check_positive("near_clip_m", self.near_clip_m)
+        du, dv = check_vector("principal_point_offset_px", self.principal_point_offset_px, 2)
+        check_range("principal_point_offset_px[0]", du, -self.width_px / 4, self.width_px / 4)
+        check_range("principal_point_offset_px[1]", dv, -self.height_px / 4, self.height_px / 4)
+        object.__setattr__(self, "principal_point_offset_px", (du, dv))
+        rotation = check_vector("mount_rotation_rad", self.mount_rotation_rad, 3, -0.5, 0.5)
+        object.__setattr__(self, "mount_rotation_rad", rotation)
+        object.__setattr__(self, "_R_body_camera", _mounted(rotation))
         fx = (self.width_px / 2.0) / math.tan(self.hfov_rad / 2.0)
         object.__setattr__(self, "fx_px", fx)
         object.__setattr__(self, "fy_px", fx)
-        object.__setattr__(self, "cx_px", (self.width_px - 1) / 2.0)
-        object.__setattr__(self, "cy_px", (self.height_px - 1) / 2.0)
+        object.__setattr__(self, "cx_px", (self.width_px - 1) / 2.0 + du)
+        object.__setattr__(self, "cy_px", (self.height_px - 1) / 2.0 + dv)
         object.__setattr__(self, "vfov_rad", 2.0 * math.atan((self.height_px / 2.0) / fx))
 
     @property
     def R_body_camera(self) -> np.ndarray:
         """Rotation mapping camera-frame vectors to body FLU (read-only 3x3)."""
-        return R_BODY_CAMERA
+        return self._R_body_camera
 
     def intrinsics_matrix(self) -> np.ndarray:
         """The 3x3 OpenCV camera matrix ``K`` (a fresh array)."""
@@ -132,7 +147,7 @@ class CameraConfig:
             np.asarray(body_position_world_m, dtype=float)
             + R_world_body @ self.mount_position_body_m
         )
-        return position, R_world_body @ R_BODY_CAMERA
+        return position, R_world_body @ self._R_body_camera
 
     def project_camera_points(self, points_camera_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Project camera-frame points ``(N, 3)`` to pixels.
@@ -170,3 +185,18 @@ class CameraConfig:
             & (uv[:, 1] >= low)
             & (uv[:, 1] <= self.height_px - 0.5 - margin_px)
         )
+
+
+def _mounted(roll_pitch_yaw_rad: tuple[float, float, float]) -> np.ndarray:
+    """``R_body_camera`` of a mount rotated by (roll, pitch, yaw) about body x, y, z."""
+    if not any(roll_pitch_yaw_rad):
+        return R_BODY_CAMERA  # the exact straight-down mount, bit for bit
+    roll, pitch, yaw = roll_pitch_yaw_rad
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch),
+                              math.sin(pitch), math.cos(yaw), math.sin(yaw))
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    rotated = rz @ ry @ rx @ R_BODY_CAMERA
+    rotated.flags.writeable = False
+    return rotated

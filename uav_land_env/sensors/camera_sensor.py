@@ -22,10 +22,12 @@ from uav_land_env.sensors.camera_effects import (
 )
 from uav_land_env.sensors.detector import BundleDetector, DetectorConfig
 from uav_land_env.sensors.renderer import HomographyRenderer, PyBulletCameraRenderer
+from uav_land_env.sensors.tag_block import MAX_AGE_S, empty_tag_block
 from uav_land_env.validation import check_choice, check_int_range
 
 if TYPE_CHECKING:
     from uav_land_env.config import EnvConfig
+    from uav_land_env.sensors.camera import CameraConfig
 
 RENDERERS = ("homography", "pybullet")
 
@@ -56,7 +58,12 @@ class PerceptionConfig:
 class CameraSensor:
     """Renders camera frames and turns them into the tag observation block."""
 
-    def __init__(self, config: EnvConfig, physics_client_id: int) -> None:
+    def __init__(
+        self, config: EnvConfig, physics_client_id: int, calibration: CameraConfig | None = None
+    ) -> None:
+        """``config.camera`` is the true camera the image is rendered through;
+        ``calibration`` (default: the same) is the one the detector's PnP believes in, as
+        with a domain-randomised camera and its nominal calibration."""
         self.config = config
         camera, perception = config.camera, config.perception
         rgb = perception.image_channels == 3
@@ -74,7 +81,7 @@ class CameraSensor:
             detector_config = DetectorConfig(
                 **{**detector_config.__dict__, "radial_distortion": (effects.k1, effects.k2)}
             )
-        self._detector = BundleDetector(camera, config.bundle, detector_config)
+        self._detector = BundleDetector(calibration or camera, config.bundle, detector_config)
         self._margin_px = distortion_margin_px(effects, camera)
         self._exposure = Exposure()
         self.shape = (camera.height_px, camera.width_px, perception.image_channels)
@@ -131,3 +138,9 @@ class CameraSensor:
         """The tag block of one frame (detector + PnP through the estimated attitude)."""
         frame = image[:, :, 0] if image.shape[2] == 1 else image
         return self._detector.measure(time_s, frame, drone_position_m, R_world_body_estimated)
+
+    def no_detection(self, time_s: float) -> dict[str, np.ndarray]:
+        """The tag block of a step without a usable frame (a dropped frame): no detection,
+        and the age of the last one."""
+        last = self._detector.last_detection_time_s
+        return empty_tag_block(MAX_AGE_S if last is None else time_s - last)

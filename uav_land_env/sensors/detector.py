@@ -22,7 +22,7 @@ Pipeline per camera frame (``BundleDetector.measure``):
    (the pad is level: world up seen through the estimated attitude) wins instead.  Fits
    above ``max_reprojection_error_px`` are rejected.
 3. The camera-frame pose goes through the onboard chain of ``GeometricTagSensor``: camera
-   to body with ``R_BODY_CAMERA`` and the mount offset, body to world with the ESTIMATED
+   to body with ``camera.R_body_camera`` and the mount offset, body to world with the ESTIMATED
    attitude, giving the tag observation block of ``tag_block``.
 
 A single tag far away fixes its own tilt poorly (at 6 m an 8 deg tilt moves the corners of
@@ -55,7 +55,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from uav_land_env.sensors.camera import R_BODY_CAMERA, CameraConfig
+from uav_land_env.sensors.camera import CameraConfig
 from uav_land_env.sensors.tag_block import (
     MAX_AGE_S,
     N_BUNDLE_TAGS,
@@ -606,7 +606,7 @@ class BundleDetector:
         """
         del drone_position_world_m  # relative block; see the docstring
         R_world_body = np.asarray(R_world_body_estimated, dtype=float)
-        R_world_camera = R_world_body @ R_BODY_CAMERA
+        R_world_camera = R_world_body @ self.camera.R_body_camera
         detection = self.detect(image)
         pose = None
         if detection.n_tags:

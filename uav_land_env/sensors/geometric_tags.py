@@ -124,6 +124,13 @@ class GeometricTagSensor:
         camera: Camera intrinsics and mounting.
         bundle: Tag layout; must hold ``N_BUNDLE_TAGS`` (3) tags to fit the block.
         model: Detection and noise parameters.
+        calibration: The camera the onboard chain believes in (the public calibration),
+            when it differs from the true ``camera`` that decides what is seen (domain
+            randomisation). A PnP on the true image with the nominal intrinsics reports
+            the camera-frame origin ``(x, y, z)`` as ``(x + z du / f, y + z dv / f,
+            z f_nominal / f)`` (``f``, ``du, dv``: the true focal length and the
+            principal point's offset from the nominal one), rotated with the nominal
+            mount. ``None``: the calibration is exact.
 
     Call ``reset()`` at the start of an episode, then ``measure(...)`` once per step.
     The per-tag work is plain Python on floats: for three tags that is several times
@@ -135,6 +142,7 @@ class GeometricTagSensor:
         camera: CameraConfig | None = None,
         bundle: TagBundleConfig | None = None,
         model: GeometricTagModelConfig | None = None,
+        calibration: CameraConfig | None = None,
     ) -> None:
         self.camera = camera or CameraConfig()
         self.bundle = bundle or TagBundleConfig()
@@ -151,6 +159,14 @@ class GeometricTagSensor:
         self._R_body_camera = self.camera.R_body_camera
         self._mount_body_m = np.array(self.camera.mount_position_body_m)
         camera, model = self.camera, self.model
+        onboard = calibration or camera
+        self.calibration = onboard
+        self._calibration_error = onboard != camera
+        self._R_body_camera_onboard = onboard.R_body_camera
+        self._mount_body_onboard_m = np.array(onboard.mount_position_body_m)
+        self._depth_ratio = onboard.fx_px / camera.fx_px
+        self._lateral_shift = ((camera.cx_px - onboard.cx_px) / camera.fx_px,
+                               (camera.cy_px - onboard.cy_px) / camera.fy_px)
         self._intrinsics = (camera.fx_px, camera.fy_px, camera.cx_px, camera.cy_px)
         # A corner is inside the image with the margin iff |x| <= bound_x z and |y| <= bound_y z
         # (the allowed pixel interval is symmetric about the principal point).
@@ -293,6 +309,7 @@ class GeometricTagSensor:
         R_world_body_estimated: np.ndarray,
         pad_origin_world_m: np.ndarray,
         R_world_pad: np.ndarray,
+        occluded: bool = False,
     ) -> dict[str, np.ndarray]:
         """One step of the sensor: the tag observation block (see ``tag_block``).
 
@@ -305,6 +322,9 @@ class GeometricTagSensor:
                 camera-frame measurement to the world, as onboard.
             pad_origin_world_m: Bundle origin (landing point), ENU, float array (3,).
             R_world_pad: Pad attitude (3, 3).
+            occluded: A fault hides the pad (covered, glare, no frame): nothing is
+                detected. The step's random numbers are drawn all the same, so a fault
+                does not shift the draws of the steps after it.
         """
         origin_camera, R_camera_pad, _, views = self._views_from_pose(
             drone_position_world_m, R_world_body_true, pad_origin_world_m, R_world_pad
@@ -314,7 +334,7 @@ class GeometricTagSensor:
         detected = [
             view is not None and draw < view[0] for view, draw in zip(views, uniforms, strict=True)
         ]
-        if not any(detected):
+        if occluded or not any(detected):
             last = self._last_detection_s
             return empty_tag_block(MAX_AGE_S if last is None else time_s - last)
         self._last_detection_s = time_s
@@ -351,10 +371,17 @@ class GeometricTagSensor:
             depth_sigma * normals[_DEPTH],
         )
 
+        if self._calibration_error:
+            x, y, z = noisy_origin_camera
+            shift_u, shift_v = self._lateral_shift
+            noisy_origin_camera = np.array((x + z * shift_u, y + z * shift_v,
+                                            z * self._depth_ratio))
+
         # Onboard chain: camera-frame measurement through the ESTIMATED attitude.
-        R_world_camera_est = R_world_body_estimated @ self._R_body_camera
+        R_world_camera_est = R_world_body_estimated @ self._R_body_camera_onboard
         relative_position = (
-            R_world_camera_est @ noisy_origin_camera + R_world_body_estimated @ self._mount_body_m
+            R_world_camera_est @ noisy_origin_camera
+            + R_world_body_estimated @ self._mount_body_onboard_m
         )
         pad_x_camera = (
             math.cos(yaw_error) * R_camera_pad[:, 0] + math.sin(yaw_error) * R_camera_pad[:, 1]

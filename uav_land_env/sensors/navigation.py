@@ -220,7 +220,10 @@ class RoverSensors:
         self.imu_yaw_rate_radps = np.zeros(1)
         self.gps_bias_m = np.zeros(2)
         self.imu_bias_radps = np.zeros(1)
+        # Faults, set by the environment each step: sensors that deliver nothing
+        # ("gps", "wheel_odometry", "imu") and a GPS bias jump added to every fix.
         self.dropouts: set[str] = set()
+        self.gps_fault_offset_m: tuple[float, float] | None = None
 
     def reset(self, rng: np.random.Generator, time_s: float) -> None:
         """Forget every sample and draw fresh biases."""
@@ -233,6 +236,7 @@ class RoverSensors:
         self.gps_bias_m = c.gps.bias_m * rng.standard_normal(2)
         self.imu_bias_radps = c.imu.bias_radps * rng.standard_normal(1)
         self.dropouts = set()
+        self.gps_fault_offset_m = None
 
     def sample(
         self,
@@ -257,6 +261,8 @@ class RoverSensors:
             self.gps_position_m = (
                 np.asarray(rover_xy_m) + self.gps_bias_m + c.gps.noise_m * noise[0:2]
             )
+            if self.gps_fault_offset_m is not None:
+                self.gps_position_m += self.gps_fault_offset_m
             self.gps_clock.mark_sampled(time_s)
         if self.odom_clock.due(time_s) and "wheel_odometry" not in self.dropouts:
             self.odom_velocity_mps = (

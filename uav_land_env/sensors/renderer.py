@@ -509,6 +509,9 @@ class PyBulletCameraRenderer:
             height_px=camera.height_px * self.supersampling,
             hfov_rad=camera.hfov_rad,
             mount_position_body_m=camera.mount_position_body_m,
+            principal_point_offset_px=tuple(
+                self.supersampling * offset for offset in camera.principal_point_offset_px
+            ),
         ) if self.supersampling > 1 else camera
         self.projection_matrix = opengl_projection(self._render_camera, far_m, offset)
 

@@ -53,6 +53,8 @@ class Battery:
         soc = self.config.initial_soc if initial_soc is None else initial_soc
         self.energy_j = soc * self._capacity_j
         self.power_w = 0.0
+        # A fault's extra drain (``fast_drain``), on top of the configured multiplier.
+        self.fault_drain_multiplier = 1.0
 
     @property
     def soc(self) -> float:
@@ -63,4 +65,5 @@ class Battery:
         """Remove the energy used over ``dt_s`` at the given motor thrusts."""
         rotor_w = sum(max(t, 0.0) ** 1.5 for t in motor_thrusts_n) * self._k_w_per_n15
         self.power_w = rotor_w + self.config.avionics_power_w
-        self.energy_j = max(0.0, self.energy_j - self.power_w * self.config.drain_multiplier * dt_s)
+        multiplier = self.config.drain_multiplier * self.fault_drain_multiplier
+        self.energy_j = max(0.0, self.energy_j - self.power_w * multiplier * dt_s)

@@ -19,6 +19,10 @@ included), brakes at ``max_accel_mps2`` to a standstill, waits ``stop_and_go_sto
 starts again. Every other kind keeps its cruise speed except where a curve (yaw-rate
 limit) or the end of the path (built long enough for ``duration_s`` at cruise speed, where
 the rover brakes to a stop) asks for less.
+
+Faults (``sim/faults.py``) act through two attributes the environment sets each control
+step: ``stop_deceleration_mps2`` (brake to a standstill while set) and
+``turn_rate_radps`` (an extra yaw rate that turns the rover, and its path with it).
 """
 
 from __future__ import annotations
@@ -168,6 +172,15 @@ class Rover:
         self._speed_mps = 0.0
         self._acceleration_mps2 = 0.0
         self._pose = (0.0, 0.0, 0.0, 0.0)  # x_m, y_m, yaw_rad, curvature_1pm
+        self._clear_faults()
+
+    def _clear_faults(self) -> None:
+        # Set by the environment from its fault schedule (``sim/faults.py``) each control
+        # step: brake hard to a standstill while set, and an extra yaw rate that turns the
+        # rover off its path. The path frame stays rotated after a turn (None: untouched).
+        self.stop_deceleration_mps2: float | None = None
+        self.turn_rate_radps = 0.0
+        self._path_turn: tuple[float, float, float] | None = None  # yaw_rad, dx_m, dy_m
 
     def reset(self, config: RoverConfig, rng: np.random.Generator, duration_s: float) -> None:
         """Start a new episode at rest, with the start, speed and kind drawn from ``rng``.
@@ -209,6 +222,7 @@ class Rover:
         self._phase, self._phase_time_s = _DRIVE, 0.0
         self._time_s = self._distance_m = self._speed_mps = self._acceleration_mps2 = 0.0
         self._pose = path.at(0.0)
+        self._clear_faults()
 
     def step(self, dt_s: float) -> None:
         """Advance the rover by ``dt_s`` seconds."""
@@ -226,6 +240,8 @@ class Rover:
         if limit < target:
             target = limit
         max_change = self._config.max_accel_mps2 * dt_s
+        if self.stop_deceleration_mps2 is not None:
+            target, max_change = 0.0, self.stop_deceleration_mps2 * dt_s
         new_speed = speed + max(-max_change, min(max_change, target - speed))
         distance = self._distance_m + 0.5 * (speed + new_speed) * dt_s
         length = self._path.length_m
@@ -237,7 +253,28 @@ class Rover:
         self._speed_mps = new_speed
         self._distance_m = distance
         self._time_s += dt_s
-        self._pose = self._path.at(distance)
+        pose = self._path.at(distance)
+        if self._path_turn is not None or self.turn_rate_radps != 0.0:
+            pose = self._turned(pose, self.turn_rate_radps * dt_s)
+        self._pose = pose
+
+    def _turned(
+        self, pose: tuple[float, float, float, float], turn_rad: float
+    ) -> tuple[float, float, float, float]:
+        """The path pose in the world once the path frame has been turned by faults, then
+        turned by ``turn_rad`` more about the rover's current position."""
+        yaw, dx, dy = self._path_turn or (0.0, 0.0, 0.0)
+        c, s = math.cos(yaw), math.sin(yaw)
+        x = c * pose[0] - s * pose[1] + dx
+        y = s * pose[0] + c * pose[1] + dy
+        if turn_rad != 0.0:
+            # Rotating the frame about (x, y) leaves the rover where it is, heading changed.
+            c, s = math.cos(turn_rad), math.sin(turn_rad)
+            ox, oy = dx - x, dy - y
+            dx, dy = c * ox - s * oy + x, s * ox + c * oy + y
+            yaw += turn_rad
+        self._path_turn = (yaw, dx, dy)
+        return x, y, wrap_angle_fast(pose[2] + yaw), pose[3]
 
     def _stop_and_go_target(self, dt_s: float) -> float:
         """Advance the drive/brake/stop cycle by ``dt_s`` and return the speed it asks for."""
@@ -260,7 +297,8 @@ class Rover:
 
     @property
     def path(self) -> Path | None:
-        """The path of the current episode."""
+        """The path of the current episode (in the path frame: a ``rover_turn`` fault
+        rotates the rover off it)."""
         return self._path
 
     @property
@@ -311,8 +349,9 @@ class Rover:
 
     @property
     def yaw_rate_radps(self) -> float:
-        """Yaw rate, counter-clockwise positive: speed times path curvature."""
-        return self._speed_mps * self._pose[3]
+        """Yaw rate, counter-clockwise positive: speed times path curvature, plus the turn
+        of a ``rover_turn`` fault."""
+        return self._speed_mps * self._pose[3] + self.turn_rate_radps
 
     @property
     def acceleration_mps2(self) -> float:

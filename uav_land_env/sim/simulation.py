@@ -18,10 +18,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from uav_land_env.frames import quat_to_rotation_matrix_fast, rotation_z
-from uav_land_env.sim.airframe import Airframe
+from uav_land_env.sim.airframe import Airframe, AirframeConfig
 from uav_land_env.sim.autopilot import GRAVITY_MPS2, Autopilot, FlightMode
 from uav_land_env.sim.battery import Battery
 from uav_land_env.sim.rover import Rover
+from uav_land_env.sim.wind import WindField
 from uav_land_env.sim.world import RoverGeometry, World
 
 if TYPE_CHECKING:  # config imports the sim's parameter classes; avoid the cycle at runtime
@@ -72,10 +73,14 @@ class Simulation:
         )
         self.world = World(config.airframe, self.geometry, self.physics_dt_s,
                            sim.solver_iterations, gui=gui)
+        self.airframe_config = config.airframe
         self.airframe = Airframe(config.airframe, self.physics_dt_s)
         self.autopilot = Autopilot(config.autopilot, config.airframe, self.physics_dt_s)
         self.battery = Battery(config.battery, config.airframe.hover_thrust_n)
         self.rover = Rover()
+        self.wind = WindField(config.wind)
+        # Calm configurations never touch the wind model: the hot loop stays as it was.
+        self._wind_active = not config.wind.is_calm
         self.wind_velocity_enu_mps = (0.0, 0.0, 0.0)
         a = config.airframe
         self._mass = a.mass_kg
@@ -112,7 +117,7 @@ class Simulation:
             self.rover.yaw_rate_radps,
         )
         self.battery.reset()
-        hover_per_motor = self.config.airframe.hover_thrust_n / 4.0
+        hover_per_motor = self.airframe_config.hover_thrust_n / 4.0
         self.airframe.reset(hover_per_motor if airborne else 0.0)
         self.autopilot.reset(
             FlightMode.OFFBOARD if airborne else FlightMode.DISARMED,
@@ -122,6 +127,30 @@ class Simulation:
         )
         self.contact = ContactState()
         self._read_drone_state()
+
+    def reset_wind(self, rng: np.random.Generator) -> None:
+        """After :meth:`reset_drone`: draw the episode's wind from its own generator."""
+        if self._wind_active:
+            self.wind.reset(rng, self.drone_position_m[2])
+            self.wind_velocity_enu_mps = self.wind.velocity_enu_mps
+        else:
+            self.wind_velocity_enu_mps = (0.0, 0.0, 0.0)
+
+    def set_airframe(self, airframe: AirframeConfig) -> None:
+        """Fly ``airframe`` (a domain-randomised one) from the next :meth:`reset_drone` on.
+
+        Mass and inertia go to the existing PyBullet body (``changeDynamics``); motors and
+        drag are cheap Python objects and are rebuilt. The autopilot keeps the nominal
+        airframe it was built with, as a PX4 parameter file would.
+        """
+        self.airframe_config = airframe
+        self.airframe = Airframe(airframe, self.physics_dt_s)
+        self._mass = airframe.mass_kg
+        self._drag_lin = airframe.drag_linear_ns_per_m
+        self._drag_quad = airframe.drag_quadratic_ns2_per_m2
+        world = self.world
+        world.client.changeDynamics(world.drone_id, -1, mass=airframe.mass_kg,
+                                    localInertiaDiagonal=list(airframe.inertia_kgm2))
 
     # ------------------------------------------------------------------ stepping
     def advance(self) -> None:
@@ -182,6 +211,10 @@ class Simulation:
         w.set_rover(rover.position_m, rover.yaw_rad, rover.velocity_mps, rover.yaw_rate_radps)
         self.battery.drain(af.motor_thrusts_n, self.control_dt_s)
         self._read_drone_state()
+        if self._wind_active:
+            # Held over the next control step's substeps (the wind model's own rate).
+            self.wind_velocity_enu_mps = self.wind.step(self.control_dt_s,
+                                                        self.drone_position_m[2])
 
     def _update_contact(self, pos, r, vel_before, dt: float) -> None:
         points = self.world.drone_contacts()
