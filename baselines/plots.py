@@ -126,7 +126,8 @@ def plot_trajectory(log: EpisodeLog, fig: Figure) -> None:
                    label=label)
     ax_xy.plot(*drone[0, :2], "o", color="k", markersize=7, label="drone start")
     ax_xy.plot(*pad[0, :2], "s", color="0.35", markersize=7, label="rover start")
-    end_label = "touchdown" if log.outcome in ("landed", "landed_off_pad", "crashed") else "end"
+    end_label = "touchdown" if log.outcome in ("landed", "landed_off_pad", "aborted",
+                                                      "crashed") else "end"
     ax_xy.plot(*log.final_drone_position_m[:2], "*", color="#d62728", markersize=14,
                markeredgecolor="k", label=f"drone {end_label}")
     ax_xy.plot(*log.final_landing_point_m[:2], "x", color="k", markersize=9,

@@ -56,6 +56,7 @@ from baselines.ppo_config import (
     load_hyperparameters,
 )
 from uav_land_env import ENV_ID
+from uav_land_env.env import OUTCOMES
 from uav_land_env.observations import OBSERVATION_LAYOUTS
 
 RL_EXTRA_HINT = "PPO training and loading need stable-baselines3 and torch: pip install -e '.[rl]'"
@@ -200,8 +201,7 @@ def _callback_classes():
             if not self.window:
                 return
             counts = Counter(self.window)
-            for outcome in ("landed", "crashed", "landed_off_pad", "out_of_bounds",
-                            "battery_depleted", "timeout"):
+            for outcome in (*OUTCOMES, "timeout"):
                 self.logger.record(f"outcome/{outcome}", counts.get(outcome, 0) / len(self.window))
             if self.errors:
                 self.logger.record("outcome/touchdown_error_median_cm",
