@@ -10,6 +10,9 @@ the table of all of them as ``results/benchmark.md`` (+ ``.csv``, ``.png``) with
     python benchmarks/benchmark_report.py --episodes 10 --workers 2 --out /tmp/report
 
 A PPO model that does not exist is an error (pass ``--ppo-state ''`` to leave it out).
+``--only LABEL`` (repeatable: reference, ppo_state, ppo_sensors, random) evaluates just
+those rows and takes the others' evaluations from ``<out>/eval/<label>/evaluation.json``
+as an earlier run left them, so a long report can be built in parts.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from benchmarks._common import machine_facts  # noqa: E402
 
 DEFAULT_PPO_STATE = "results/models/ppo_state/model.zip"
 DEFAULT_PPO_SENSORS = "results/models/ppo_sensors/model.zip"
+LABELS = ("reference", "ppo_state", "ppo_sensors", "random")
 
 
 def _job(policy: str, scenario: str, episodes: int, tag_source: str):
@@ -69,6 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tag-source", default="geometric", choices=["geometric", "render"])
     parser.add_argument("--workers", type=positive_int, default=2,
                         help="parallel evaluation processes (default: 2)")
+    parser.add_argument("--only", action="append", choices=LABELS,
+                        help="evaluate only this row (repeatable); the other rows are read "
+                        "from <out>/eval/<label>/evaluation.json")
     parser.add_argument("--out", default=str(ROOT / "results"),
                         help="output folder: <out>/benchmark.md and <out>/eval/<policy>/ "
                         "(default: results/)")
@@ -79,8 +86,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
     rows = _policies(args)
     out = Path(args.out)
+    run_labels = set(args.only or LABELS)
     jobs = [(label, spec, scenario, episodes) for label, spec, episodes in rows
-            for scenario in suite.scenarios]
+            for scenario in suite.scenarios if label in run_labels]
     results: dict[tuple[str, str], list] = {}
     wall: dict[str, float] = {label: 0.0 for label, _, _ in rows}
     label_of = {spec: label for label, spec, _ in rows}
@@ -95,6 +103,13 @@ def main(argv: list[str] | None = None) -> int:
     elapsed = time.perf_counter() - start
     json_paths = []
     for label, spec, episodes in rows:
+        if label not in run_labels:
+            earlier = out / "eval" / label / "evaluation.json"
+            if not earlier.is_file():
+                raise SystemExit(f"benchmark_report: error: {earlier} does not exist; run "
+                                 f"with --only {label} first")
+            json_paths.append(earlier)
+            continue
         records = [r for s in suite.scenarios for r in results[(label, s)]]
         summaries = [summarize(results[(label, s)]) for s in suite.scenarios]
         command = (f"uav-land evaluate --policy {spec} --suite {suite.name} --episodes "
@@ -104,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     paths = compare(json_paths, out, "benchmark")
     table = paths["md"].read_text().replace("# Comparison\n\n", "")
     facts = machine_facts()
-    timing = ", ".join(f"{label} {seconds / 60:.1f} min" for label, seconds in wall.items())
+    timing = ", ".join(f"{label} {seconds / 60:.1f} min" for label, seconds in wall.items()
+                       if label in run_labels)
     report = (
         f"# Benchmark: every policy on the `{suite.name}` suite\n\n"
         f"`python benchmarks/benchmark_report.py {' '.join(argv or sys.argv[1:])}`"
