@@ -218,6 +218,9 @@ def _nan_if_none(value: Any, size: int) -> np.ndarray:
 
 
 def _observation_row(obs: dict[str, np.ndarray]) -> dict[str, Any]:
+    if "rover_gps_new" not in obs:  # state observations: truth, no sensor readings
+        return {"drone_estimated_position_m": np.asarray(obs["drone_position_m"], dtype=float),
+                "gps_fix_m": np.full(2, np.nan), "tag_visible": False, "tag_age_s": math.nan}
     gps_new = bool(obs["rover_gps_new"][0] > 0.5)
     return {
         "drone_estimated_position_m": np.asarray(obs["drone_position_m"], dtype=float),
@@ -281,7 +284,8 @@ def record_episode(
     max_steps: int | None = None,
     video: bool = False,
 ) -> EpisodeLog:
-    """Run one seeded episode and log it (``obs_mode="sensors"``, or ``"rgb"`` with ``video``).
+    """Run one seeded episode and log it (``obs_mode="sensors"``, ``"rgb"`` with ``video``, or
+    ``"state"`` for a PPO agent trained on state observations: no raw GPS or tag columns).
 
     The episode is the evaluation protocol's (``baselines.evaluate``): the registered env
     with its 2400-step limit reset with ``seed``, so ``max_steps`` cuts the very same
@@ -299,16 +303,18 @@ def record_episode(
     """
     seed = check_seed(seed)
     max_steps = check_max_steps(max_steps)
+    obs_mode = "rgb" if video else "sensors"
     if isinstance(policy, str) and policy.startswith("ppo:"):
         from baselines.train import ppo_observation_mode
 
-        if ppo_observation_mode(policy[4:]) != "sensors":
-            raise ValueError(
-                f"{policy!r} was trained on state observations; an episode log records the "
-                "sensors observation (raw GPS, tag block) its plots compare with the truth: "
-                "log a sensors agent (configs/ppo/ppo_sensors.yaml) or the reference policy")
+        if ppo_observation_mode(policy[4:]) == "state":
+            if video:
+                raise ValueError(f"{policy!r} flies on state observations; a video shows the "
+                                 "camera image of a sensors episode: use a sensors agent")
+            # The agent needs truth; the log then has no raw GPS or tag columns (NaN).
+            obs_mode = "state"
     env = gym.make("MovingPadLanding-v0", scenario=scenario, tag_source=tag_source,
-                   obs_mode="rgb" if video else "sensors")
+                   obs_mode=obs_mode)
     try:
         return run_logged_episode(env, scenario, seed, policy, max_steps)
     finally:
