@@ -361,3 +361,15 @@ def test_compare_rejects_the_same_pair_twice(evaluation_files, tmp_path, capsys)
     twice = [str(evaluation_files[0]), str(evaluation_files[0])]
     assert run_compare(compare_args(*twice, "--out", str(tmp_path / "o"))) == 2
     assert "appears in both" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("obs_mode", ["state", "sensors"])
+def test_ppo_episode_logs_for_plots(runs, obs_mode, tmp_path):
+    from baselines.episode_log import record_episode
+    from baselines.plots import make_reference_plots
+
+    log = record_episode("seed_straight", 0, policy=f"ppo:{runs[obs_mode][0]}", max_steps=40)
+    assert len(log) == 40 and log.policy.startswith("ppo:")
+    # A state agent's log has truth but no sensor readings; a sensors agent's has both.
+    assert np.isnan(log.gps_fix_m).all() == (obs_mode == "state")
+    assert len(make_reference_plots(log, tmp_path)) == 5
