@@ -308,8 +308,14 @@ def train(
     seed: int = 0,
     progress: bool = True,
     command: str | None = None,
+    init_model: str | Path | None = None,
 ) -> Path:
     """Train PPO from a hyperparameter file; returns the path of the final ``model.zip``.
+
+    ``init_model``: start from this saved model's weights (and its VecNormalize statistics,
+    ``vecnormalize.pkl`` beside it or a checkpoint's ``ppo_vecnormalize_<n>_steps.pkl``)
+    instead of a fresh network: the second part of a two-part recipe. Its observation and
+    action spaces must be this file's.
 
     ``timesteps`` / ``n_envs`` override the file's ``n_timesteps`` / ``n_envs`` (``auto``:
     one env per core). The folder layout is in this module's docstring. With more than one
@@ -356,6 +362,8 @@ def train(
     try:
         venv = build_env(0)
         model = PPO(hp["policy"], venv, device="cpu", seed=seed, verbose=0, **_ppo_kwargs(hp))
+        if init_model is not None:
+            _load_initial_weights(model, venv, init_model, hp)
         venv.seed(_env_seed(seed, 0))  # PPO(seed=...) re-seeded the envs with `seed` itself
         model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] if tensorboard
                                    else ["csv"]))
@@ -403,6 +411,7 @@ def train(
         "command": command or (f"train({str(config_path)!r}, timesteps={timesteps}, "
                                f"n_envs={n_envs}, out_dir={str(out_dir)!r}, seed={seed})"),
         "config_path": str(config_path),
+        "init_model": None if init_model is None else str(init_model),
         "config": hp,
         "env_id": ENV_ID,
         "seed": seed,
@@ -432,6 +441,38 @@ def train(
     }
     (out / "training.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     return model_path
+
+
+def _initial_vecnormalize(model_path: Path) -> Path | None:
+    beside = model_path.with_name("vecnormalize.pkl")
+    if beside.is_file():
+        return beside
+    checkpoint = model_path.with_name(model_path.name.replace("ppo_", "ppo_vecnormalize_")
+                                      .replace(".zip", ".pkl"))
+    return checkpoint if checkpoint.is_file() else None
+
+
+def _load_initial_weights(model, venv, init_model: str | Path, hp: dict[str, Any]) -> None:
+    """Copy a saved model's policy weights (and normalisation statistics) into ``model``."""
+    from stable_baselines3 import PPO
+
+    path = resolve_model_path(init_model)
+    saved = PPO.load(str(path), device="cpu")
+    if (saved.observation_space != model.observation_space
+            or saved.action_space != model.action_space):
+        raise ValueError(f"--init-model {str(path)!r} was trained with other observation or "
+                         "action spaces than this configuration's")
+    model.policy.load_state_dict(saved.policy.state_dict())
+    if hp["normalize"]:
+        stats_path = _initial_vecnormalize(path)
+        if stats_path is None:
+            raise ValueError(f"--init-model {str(path)!r}: no VecNormalize statistics beside "
+                             "it (vecnormalize.pkl or ppo_vecnormalize_<n>_steps.pkl)")
+        import pickle
+
+        with stats_path.open("rb") as handle:
+            stats = pickle.load(handle)
+        venv.obs_rms, venv.ret_rms = stats.obs_rms, stats.ret_rms
 
 
 # ----------------------------------------------------------------------------- learning curve
@@ -657,6 +698,9 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
                         help="output folder (default: runs/<config file name>)")
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of PPO and of the training envs (default: 0)")
+    parser.add_argument("--init-model", default=None,
+                        help="start from this saved model (.zip, with its VecNormalize "
+                        "statistics beside it) instead of fresh weights")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -667,7 +711,8 @@ def run_train(args: argparse.Namespace) -> int:
     command = "uav-land train " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else None
     try:
         model_path = train(args.config, args.timesteps, args.n_envs, out, args.seed,
-                           progress=not args.no_progress, command=command)
+                           progress=not args.no_progress, command=command,
+                           init_model=args.init_model)
     except (ValueError, ImportError) as error:
         print(f"uav-land train: error: {error}", file=sys.stderr)
         return 2
