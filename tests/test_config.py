@@ -67,6 +67,28 @@ def test_scenario_from_a_path_and_from_a_mapping(tmp_path):
         ("seed_straight", {"sensors.gps.rate_hz": 50.0}, ValueError, "exceeds sim.control_hz"),
         ("seed_straight", {"autopilot.offboard_loss_action": "x"}, ValueError, "loss_action"),
         ("seed_straight", {"task.airborne_match_rover_velocity": 1}, TypeError, "true or false"),
+        # An int beyond float64 (YAML has no such literal; Python callers can pass one).
+        ("seed_straight", {"rover.speed_mps": 10**400}, ValueError, "rover.speed_mps.*finite"),
+        ("seed_straight", {"rover.start_position_m": [0, -(10**400)]}, ValueError,
+         r"rover.start_position_m\[1\].*finite"),
+        # A cross-field check names both fields.
+        ("seed_straight", {"task.crash_tilt_rad": 0.3}, ValueError,
+         "task.landed_max_tilt_rad.*task.crash_tilt_rad"),
+        ("seed_straight", {"airframe.mass_kg": 10.0}, ValueError,
+         "airframe.max_thrust_per_motor_n.*airframe.mass_kg"),
+        # The env divides by the action bounds: they must be positive.
+        ("seed_straight", {"autopilot.max_yaw_rate_radps": 0.0}, ValueError,
+         r"autopilot.max_yaw_rate_radps must be in \[0.05, 6\]"),
+        ("seed_straight", {"battery.capacity_wh": 5e-324}, ValueError, "battery.capacity_wh"),
+        ("seed_straight", {"camera.near_clip_m": 1e300}, ValueError, "near_clip_m"),
+        # Randomisation must keep every drawable episode valid.
+        ("randomized", {"rover.circle_radius_m": 190.0}, ValueError,
+         "randomization.rover_trajectory_fraction.*rover.circle_radius_m must be in "
+         r"\[1, 200\], got 228"),
+        ("randomized", {"airframe.motor_time_constant_s": 0.4}, ValueError,
+         "randomization.motor_time_constant_fraction.*airframe.motor_time_constant_s"),
+        ("randomized", {"camera.principal_point_offset_px": [158.0, 0.0]}, ValueError,
+         r"randomization.camera_principal_point_px.*principal_point_offset_px\[0\]"),
     ],
 )
 def test_bad_configuration_is_a_clear_error(scenario, overrides, error, match):
@@ -104,3 +126,21 @@ def test_config_round_trips_through_a_plain_dict():
     assert again == config
     assert isinstance(again, EnvConfig)
     assert SimConfig().substeps == 12
+
+
+def test_every_shipped_scenario_keeps_its_randomized_episodes_valid():
+    # Each config validates the extreme draws of its randomisation at load time; the
+    # shipped scenarios, randomised or made so with wide ranges, stay valid.
+    wide = {"randomization.enabled": True, "randomization.rover_trajectory_fraction": 0.5,
+            "randomization.sensor_noise_fraction": 1.0, "randomization.drag_fraction": 1.0}
+    for name in uav_land_env.available_scenarios():
+        load_config(name)
+        load_config(name, wide)
+
+
+def test_negative_zero_is_stored_as_zero():
+    # -0.0 passes ">= 0", but rng.uniform(-x, x) reads its sign: uniform(0.0, -0.0) raises.
+    config = load_config("seed_straight", {"rover.speed_jitter_mps": -0.0,
+                                           "faults.low_battery.initial_soc": [0.0, -0.0]})
+    assert str(config.rover.speed_jitter_mps) == "0.0"
+    assert str(config.faults.low_battery.initial_soc) == "(0.0, 0.0)"

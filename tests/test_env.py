@@ -164,20 +164,45 @@ def test_action_clipping_is_counted():
 
 
 @pytest.mark.parametrize(
-    "action, match",
+    "action, error, match",
     [
-        (np.array([np.nan, 0, 0, 0]), "finite"),
-        (np.array([np.inf, 0, 0, 0]), "finite"),
-        (np.zeros(3), r"shape \(4,\)"),
-        (np.zeros((2, 4)), r"shape \(4,\)"),
-        ("fast", "4 numbers"),
+        (np.array([np.nan, 0, 0, 0]), ValueError, "finite"),
+        (np.array([np.inf, 0, 0, 0]), ValueError, "finite"),
+        ([10**400, np.nan, 0, 0], ValueError, "finite"),
+        (np.zeros(3), ValueError, r"shape \(4,\)"),
+        (np.zeros((2, 4)), ValueError, r"shape \(4,\)"),
+        ([[1, 2], [3]], ValueError, "4 numbers"),
+        ("fast", TypeError, "4 numbers"),
+        (["1", "2", "3", "4"], TypeError, "4 numbers"),
+        ([None, 0, 0, 0], TypeError, "4 numbers"),
+        ([10**400, "a", 0, 0], TypeError, "4 numbers"),
+        (np.array([1, 0, 0, 0], np.complex128), TypeError, "dtype complex128"),
+        (np.array([True, False, True, False]), TypeError, "dtype bool"),
+        (np.zeros(4, "datetime64[s]"), TypeError, "dtype datetime64"),
     ],
 )
-def test_bad_actions_raise_clear_errors(action, match):
+def test_bad_actions_raise_clear_errors(action, error, match):
     env = make("state")
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(error, match=match):
         env.step(action)
+    env.close()
+
+
+@pytest.mark.filterwarnings("error")
+def test_any_integer_or_float_action_is_clipped_to_the_bounds():
+    env = make("state")
+    env.reset(seed=0)
+    actions_and_clipped = [
+        ([1, 2, 0, 0], 0),  # Python ints
+        (np.array([0.5, -0.5, 1.0, 0.1], np.float16), 0),
+        (np.array([3, 0, 0, 200], np.uint8), 1),
+        ([1e39, -1e300, 0.0, 0.0], 2),  # beyond float32: no overflow warning
+        ([10**400, -(10**400), 2**70, 0], 3),  # beyond float64 and int64
+    ]
+    for action, clipped in actions_and_clipped:
+        _, _, _, _, info = env.step(action)
+        assert info["action_clipped"] == clipped, action
     env.close()
 
 

@@ -43,10 +43,26 @@ def test_tracking_reward_needs_the_tag_and_the_funnel():
 
 
 def test_progress_is_potential_based_and_outcomes_pay_once():
-    assert _terms(previous_distance_m=2.0, distance_m=1.5)["reward_progress"] == 0.5
-    assert _terms(previous_distance_m=1.5, distance_m=2.0)["reward_progress"] == -0.5
     config = RewardConfig()
+    weight = config.progress_weight
+    assert _terms(previous_distance_m=2.0, distance_m=1.5)["reward_progress"] == 0.5 * weight
+    assert _terms(previous_distance_m=1.5, distance_m=2.0)["reward_progress"] == -0.5 * weight
     landed = _terms(outcome="landed", touchdown_error_m=0.0)["reward_success"]
     assert landed == pytest.approx(config.success_bonus + config.accuracy_bonus)
     assert _terms(outcome="crashed")["reward_crash"] == -config.crash_penalty
     assert _terms(outcome="landed_off_pad")["reward_crash"] == -config.off_pad_penalty
+    assert _terms(outcome="aborted")["reward_crash"] == -config.abort_penalty
+    assert _terms(outcome="aborted")["reward_success"] == 0.0
+
+
+def test_a_touchdown_attempt_pays_more_than_hovering_to_the_time_limit():
+    # The defaults' purpose: descending 2 m inside the funnel and crashing at the end must
+    # beat hovering for a 30 s (600-step) episode, else PPO learns never to touch down.
+    config = RewardConfig()
+    hover = 600 * _terms(config, descent_rate_mps=0.0)["reward_time"]
+    steps = round(2.0 / config.tracking_descent_rate_mps * 20)
+    descend = sum(_terms(config, previous_distance_m=2.0, distance_m=2.0 - 2.0 / steps,
+                         descent_rate_mps=config.tracking_descent_rate_mps)[k]
+                  for k in ("reward_progress", "reward_tracking", "reward_time")) * steps
+    assert descend - config.crash_penalty > hover
+    assert config.abort_penalty < min(config.crash_penalty, config.off_pad_penalty)

@@ -115,7 +115,7 @@ def test_ten_thousand_short_random_episodes_stay_finite(scenario, obs_mode, acti
 # ----------------------------------------------------------------------------- 2. actions
 _numbers = st.one_of(
     st.floats(),  # huge, subnormal, +-inf, NaN
-    st.integers(-(2**70), 2**70),  # larger ints: test_out_of_range_actions_fail_cleanly
+    st.integers(-(10**400), 10**400),  # beyond int64 and float64 too: clipped like 1e39
     st.booleans(),
 )
 _dtypes = st.sampled_from(
@@ -151,7 +151,9 @@ def _step_or_clear_error(env, action) -> tuple | None:
     """A valid step (checked) or a ValueError/TypeError that says what is wrong."""
     env.reset(seed=0)
     try:
-        obs, reward, _, _, info = env.step(action)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no overflow in a cast, no complex part dropped
+            obs, reward, _, _, info = env.step(action)
     except (ValueError, TypeError) as error:
         message = str(error)
         assert message.startswith("action must"), message
@@ -161,10 +163,7 @@ def _step_or_clear_error(env, action) -> tuple | None:
     return obs, reward, info
 
 
-# Casts of huge float64 values and complex arrays warn; test_out_of_range_actions_fail_cleanly
-# covers the first, and a complex array losing its imaginary part with a warning is tolerated.
-@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")
-@pytest.mark.filterwarnings("ignore::numpy.exceptions.ComplexWarning")
+# No filterwarnings: an action beyond float32 or a complex one must not warn either.
 @pytest.mark.parametrize("action_scale", ACTION_SCALES)
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(action=_junk)
@@ -172,7 +171,6 @@ def test_any_action_steps_or_raises_a_clear_error(action_envs, action_scale, act
     _step_or_clear_error(action_envs[action_scale], action)
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")
 @pytest.mark.parametrize("action_scale", ACTION_SCALES)
 @settings(max_examples=100, deadline=None)
 @given(action=_four_floats)
@@ -182,7 +180,8 @@ def test_extreme_float_actions_are_clipped_or_rejected(action_envs, action_scale
     finite = bool(np.all(np.isfinite(action)))
     assert (result is not None) == finite, f"action={action!r}"
     if result is not None:
-        as_float32 = action.astype(np.float64).astype(np.float32)
+        with np.errstate(over="ignore"):  # beyond float32 is inf here, clipped all the same
+            as_float32 = action.astype(np.float64).astype(np.float32)
         beyond = int(np.count_nonzero(np.abs(as_float32) > env.action_space.high))
         assert result[2]["action_clipped"] == beyond, f"action={action!r}"
 
@@ -190,14 +189,11 @@ def test_extreme_float_actions_are_clipped_or_rejected(action_envs, action_scale
 @pytest.mark.parametrize(
     "action",
     [
-        pytest.param([10**400, 0, 0, 0], marks=pytest.mark.xfail(
-            strict=True, raises=OverflowError,
-            reason="env._validate_action: np.asarray(action, float64) raises OverflowError "
-                   "for a Python int beyond float64; it catches only TypeError/ValueError")),
-        pytest.param([1e39, 0.0, 0.0, 0.0], marks=pytest.mark.xfail(
-            strict=True, raises=RuntimeWarning,
-            reason="env._validate_action: array.astype(np.float32) of a finite float64 "
-                   "beyond float32 warns 'overflow encountered in cast' before clipping")),
+        pytest.param([10**400, 0, 0, 0], id="int-beyond-float64"),
+        pytest.param([0, -(10**400), 0, 0], id="negative-int-beyond-float64"),
+        pytest.param([2**70, 0.5, 0, 0], id="int-beyond-int64-beside-floats"),
+        pytest.param([1e39, 0.0, 0.0, 0.0], id="float64-beyond-float32"),
+        pytest.param(np.array([0.0, 0.0, -1e300, 0.0]), id="float64-array-beyond-float32"),
     ],
 )
 def test_out_of_range_actions_fail_cleanly(action):
@@ -228,22 +224,18 @@ def _leaf_keys(cls: type, prefix: str) -> list[str]:
 
 
 _HINTS = typing.get_type_hints(EnvConfig)
-#: Whole sections, so fields added later are generated too. Rover fields without an upper
-#: bound on a length or rate break reset instead (test_unbounded_values_fail_cleanly).
-FUZZED_SECTIONS = [s for s in ("task", "sim", "reward", "camera", "wind", "faults",
+#: Whole sections, so fields added later are generated too (the render-only sections, which
+#: the cheap observation modes never use, are left out).
+FUZZED_SECTIONS = [s for s in ("task", "sim", "reward", "rover", "airframe", "autopilot",
+                                 "battery", "camera", "sensors", "wind", "faults",
                                  "randomization") if s in _HINTS]
 FUZZED_KEYS = [
     key for section in FUZZED_SECTIONS for key in _leaf_keys(_HINTS[section], f"{section}.")
-] + ["rover.trajectory", "rover.speed_mps", "rover.speed_jitter_mps", "rover.start_yaw_rad",
-     "rover.start_yaw_jitter_rad"]
-#: Jitters that accept -0.0 and then fail in ``rng.uniform(-0.0, 0.0)`` at reset.
-NEGATIVE_ZERO_BUG = {"rover.speed_jitter_mps", "rover.start_yaw_jitter_rad"}
-#: Errors of a constraint between two fields that name the other field.
-CROSS_FIELD = {"task.crash_tilt_rad": "task.landed_max_tilt_rad"}
+]
 
 _junk_values = st.one_of(
     st.floats(),
-    st.integers(-(10**30), 10**30),  # larger ints: test_huge_int_override_is_a_clear_error
+    st.integers(-(10**400), 10**400),  # beyond float64 too: test_huge_int_override_...
     st.sampled_from([0, 1, -1, 1e-9, 1e9, "ground", "airborne", "circle", "random"]),
     st.text(max_size=5),
     st.booleans(),
@@ -284,15 +276,17 @@ def _overrides(draw) -> dict:
     overrides = {key: draw(_near_value(key)) for key in keys}
     if draw(st.booleans()):  # half the examples carry one value of the wrong kind
         overrides[keys[-1]] = draw(_junk_values)
-    for key in NEGATIVE_ZERO_BUG.intersection(overrides):  # test_negative_zero_jitter_...
-        if overrides[key] == 0 and isinstance(overrides[key], float):
-            overrides[key] = 0.0
     return overrides
 
 
 def _names_a_key(message: str, keys) -> bool:
-    named = set(keys) | {CROSS_FIELD[key] for key in keys if key in CROSS_FIELD}
-    return any(name in message for name in named)
+    """Whether ``message`` names one of ``keys``: in full, or by its section's dotted name
+    and its field (a section's own cross-field check: "rover.a must be at least 2 * b")."""
+    def named(key: str) -> bool:
+        section, _, leaf = key.rpartition(".")
+        return key in message or (f"{section}." in message and leaf in message)
+
+    return any(map(named, keys))
 
 
 @settings(max_examples=150, deadline=None)
@@ -323,64 +317,94 @@ def test_extreme_overrides_work_or_name_the_field(scenario, overrides, obs_mode)
         env.close()
 
 
-@pytest.mark.parametrize("key", sorted(NEGATIVE_ZERO_BUG))
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="RoverConfig accepts -0.0 (it is >= 0), then sim/rover.py reset calls "
-                          "rng.uniform(-jitter, jitter) = uniform(0.0, -0.0): numpy raises "
-                          "'high - low < 0'")
-def test_negative_zero_jitter_is_no_jitter(key):
-    env = MovingPadLandingEnv("seed_straight", overrides={key: -0.0})
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        # A -0.0 passes every ">= 0" check; rng.uniform(-x, x) then reads its sign.
+        {"rover.speed_jitter_mps": -0.0},
+        {"rover.start_yaw_jitter_rad": -0.0},
+        {"rover.start_position_jitter_m": -0.0, "task.drone_start_yaw_jitter_rad": -0.0},
+        {"faults.low_battery.initial_soc": [0.0, -0.0]},
+        {"wind.mean_speed_mps": 1.0, "wind.mean_speed_jitter_mps": -0.0,
+         "wind.direction_jitter_rad": -0.0},
+    ],
+    ids=lambda overrides: ",".join(overrides),
+)
+def test_negative_zero_jitter_is_no_jitter(overrides):
+    env = MovingPadLandingEnv("seed_straight", overrides=overrides)
     try:
         obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+        obs, *_ = env.step(np.zeros(4, np.float32))
         assert env.observation_space.contains(obs)
     finally:
         env.close()
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="config._coerce: float(value) of an int beyond float64 raises "
-                          "OverflowError; the message does not name the field")
-def test_huge_int_override_is_a_clear_error():
-    with pytest.raises((ValueError, TypeError), match="rover.speed_mps"):
-        load_config("seed_straight", {"rover.speed_mps": 10**400})
-
-
-_UNBOUNDED = pytest.mark.xfail(
-    strict=True, reason="RoverConfig checks these lengths and rates only for > 0 (no "
-    "physical range), so reset fails deep in sim/rover.py and sim/trajectories.py with an "
-    "error that does not name the field")
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("rover.speed_mps", 10**400),
+        ("rover.speed_mps", -(10**400)),
+        ("task.max_altitude_m", 10**309),
+        ("rover.start_position_m", [10**400, 0]),
+        ("sim.solver_iterations", 10**400),
+    ],
+    ids=["speed", "negative-speed", "altitude", "start-position", "int-field"],
+)
+def test_huge_int_override_is_a_clear_error(key, value):
+    with pytest.raises((ValueError, TypeError), match=key.replace(".", r"\.")):
+        load_config("seed_straight", {key: value})
 
 
 @pytest.mark.parametrize(
     "scenario, overrides",
     [
-        pytest.param("seed_straight", {"rover.max_accel_mps2": 1e-12}, marks=_UNBOUNDED,
+        # Each of these used to fail deep in sim/rover.py or sim/trajectories.py at reset
+        # (MemoryError, OverflowError, ZeroDivisionError, "s_m must be strictly
+        # increasing") or make a reset take seconds; now the config names the field.
+        pytest.param("seed_straight", {"rover.max_accel_mps2": 1e-12},
                      id="max_accel-tiny-MemoryError"),
-        pytest.param("seed_straight", {"rover.max_yaw_rate_radps": 1e300}, marks=_UNBOUNDED,
+        pytest.param("seed_straight", {"rover.max_accel_mps2": 1e-6}, id="max_accel-slow-reset"),
+        pytest.param("seed_straight", {"rover.max_yaw_rate_radps": 1e300},
                      id="max_yaw_rate-huge-OverflowError"),
         pytest.param("seed_straight", {"rover.start_position_m": [1e20, 1e20]},
-                     marks=_UNBOUNDED, id="start_position-huge-ValueError-s_m"),
+                     id="start_position-huge-ValueError-s_m"),
         pytest.param("seed_straight", {"rover.start_position_jitter_m": 1e20},
-                     marks=_UNBOUNDED, id="start_jitter-huge-ValueError-s_m"),
+                     id="start_jitter-huge-ValueError-s_m"),
         pytest.param("seed_straight", {"rover.trajectory": "random_waypoints",
                                        "rover.start_position_m": [1e20, 1e20]},
-                     marks=_UNBOUNDED, id="waypoints-start-huge-ZeroDivisionError"),
-        pytest.param("seed_straight", {"rover.roof_height_m": 1e300}, marks=_UNBOUNDED,
+                     id="waypoints-start-huge-ZeroDivisionError"),
+        pytest.param("seed_straight", {"rover.roof_height_m": 1e300},
                      id="roof_height-huge-FloatingPointError"),
-        pytest.param("circle", {"rover.circle_radius_m": 1e-3}, marks=_UNBOUNDED,
+        pytest.param("seed_straight", {"rover.roof_height_m": 0.1},
+                     id="roof_height-below-the-chassis"),
+        pytest.param("circle", {"rover.circle_radius_m": 1e-3},
                      id="circle_radius-tiny-ValueError-s_m"),
-        pytest.param("circle", {"rover.circle_radius_m": 1e9}, marks=_UNBOUNDED,
-                     id="circle_radius-huge-MemoryError"),
-        pytest.param("figure8", {"rover.figure8_half_width_m": 1e20}, marks=_UNBOUNDED,
+        pytest.param("circle", {"rover.circle_radius_m": 1e9}, id="circle_radius-huge-MemoryError"),
+        pytest.param("circle", {"rover.circle_radius_m": 1e6}, id="circle_radius-slow-reset"),
+        pytest.param("figure8", {"rover.figure8_half_width_m": 1e20},
                      id="figure8_width-huge-ValueError-size"),
-        pytest.param("lane_change", {"rover.lane_width_m": 1e9}, marks=_UNBOUNDED,
-                     id="lane_width-huge-MemoryError"),
+        pytest.param("figure8", {"rover.figure8_half_width_m": 1e6}, id="figure8_width-slow-reset"),
+        pytest.param("lane_change", {"rover.lane_width_m": 1e9}, id="lane_width-huge-MemoryError"),
         pytest.param("seed_straight", {"autopilot.max_yaw_rate_radps": 0.0},
-                     marks=pytest.mark.xfail(
-                         strict=True, raises=RuntimeWarning,
-                         reason="AutopilotConfig accepts a 0 yaw-rate bound; env.step divides "
-                                "the action change by it, so reward_smoothness is NaN"),
                      id="autopilot_yaw_rate-zero-NaN-reward"),
+        pytest.param("seed_straight", {"autopilot.max_yaw_rate_radps": 1e-40},
+                     id="autopilot_yaw_rate-zero-in-float32"),
+        pytest.param("seed_straight", {"battery.capacity_wh": 5e-324},
+                     id="battery_capacity-zero-in-joules"),
+        pytest.param("seed_straight", {"airframe.angular_drag_nms_per_rad": 1e300},
+                     id="angular_drag-huge"),
+        pytest.param("seed_straight", {"autopilot.velocity_p_xy": 1e300},
+                     id="autopilot_gain-huge"),
+        # A randomised shape beyond its range would fail only at the reset that draws it.
+        pytest.param("randomized", {"rover.circle_radius_m": 190.0},
+                     id="randomized-circle-beyond-range"),
+        pytest.param("randomized", {"randomization.rover_trajectory_fraction": 0.5,
+                                    "rover.stop_and_go_stop_s": 0.15},
+                     id="randomized-stop-below-range"),
+        pytest.param("randomized", {"sensors.gps.noise_m": 45.0},
+                     id="randomized-gps-noise-beyond-range"),
     ],
 )
 def test_unbounded_values_fail_cleanly(scenario, overrides):

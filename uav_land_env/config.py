@@ -154,7 +154,13 @@ class TaskConfig:
         check_range("task.landed_settle_time_s", self.landed_settle_time_s, 0.0, 5.0)
         check_range("task.landed_max_relative_speed_mps",
                     self.landed_max_relative_speed_mps, 0.0, 5.0)
-        check_range("task.landed_max_tilt_rad", self.landed_max_tilt_rad, 0.0, self.crash_tilt_rad)
+        check_range("task.landed_max_tilt_rad", self.landed_max_tilt_rad, 0.0, math.pi / 2)
+        if self.landed_max_tilt_rad > self.crash_tilt_rad:
+            raise ValueError(
+                f"task.landed_max_tilt_rad ({self.landed_max_tilt_rad:g}) must not exceed "
+                f"task.crash_tilt_rad ({self.crash_tilt_rad:g}): a landing at that tilt would "
+                "already be a crash"
+            )
         check_range("task.max_altitude_m", self.max_altitude_m, 5.0, 500.0)
         check_range("task.max_rover_distance_m", self.max_rover_distance_m, 5.0, 10000.0)
         check_range("task.home_radius_m", self.home_radius_m, 0.0, 100.0)
@@ -183,16 +189,20 @@ class RewardConfig:
             than a landing.
     """
 
-    progress_weight: float = 1.0
-    tracking_weight: float = 0.05
+    # Tuned for learning (configs/ppo/*.yaml pin the same values): progress x5 so that
+    # approaching outweighs the action-noise penalties; a crash costs 10 and time 0.02 per
+    # step, so trying a touchdown pays more than hovering to the time limit (with a crash
+    # at 50 and time at 0.01 PPO hovered for 2 M steps and never touched down).
+    progress_weight: float = 5.0
+    tracking_weight: float = 0.1
     tracking_descent_rate_mps: float = 0.5
-    smoothness_weight: float = 0.02
-    time_penalty: float = 0.01
+    smoothness_weight: float = 0.005
+    time_penalty: float = 0.02
     success_bonus: float = 50.0
     accuracy_bonus: float = 50.0
     accuracy_scale_m: float = 0.05
-    crash_penalty: float = 50.0
-    off_pad_penalty: float = 25.0
+    crash_penalty: float = 10.0
+    off_pad_penalty: float = 10.0
     abort_penalty: float = 5.0
 
     def __post_init__(self) -> None:
@@ -239,7 +249,7 @@ class EnvConfig:
         if not isinstance(self.name, str) or not isinstance(self.description, str):
             raise TypeError("name and description must be strings")
         check_rates(self.sensors, self.sim.control_hz)
-        check_randomization_fits(self.randomization, self.airframe)
+        check_randomization_fits(self.randomization, self)
         bundle_x, bundle_y = self.bundle.pad_size_m
         roof_x, roof_y = self.rover.roof_size_m
         if bundle_x > roof_x + 1e-9 or bundle_y > roof_y + 1e-9:
@@ -397,7 +407,11 @@ def _coerce(hint: Any, value: Any, name: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TypeError(f"{name} must be a number, got {value!r}")
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # a Python int beyond float64 (a YAML 1e400 is already inf)
+            raise ValueError(f"{name} must be a finite number, got an integer of "
+                             f"{value.bit_length()} bits (beyond float64)") from None
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise TypeError(f"{name} must be an integer, got {value!r}")

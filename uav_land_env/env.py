@@ -29,6 +29,8 @@ TAG_SOURCES = ("geometric", "render")
 ACTION_SCALES = ("physical", "normalized")
 OUTCOMES = ("landed", "crashed", "landed_off_pad", "out_of_bounds", "battery_depleted",
             "aborted")
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+_FLOAT32_MAX_INT = int(_FLOAT32_MAX)
 
 
 class MovingPadLandingEnv(gym.Env):
@@ -49,9 +51,12 @@ class MovingPadLandingEnv(gym.Env):
     ``±autopilot.max_horizontal_speed_mps`` (12), ``±autopilot.max_up_speed_mps`` (3),
     ``±autopilot.max_yaw_rate_radps`` (1). Values beyond the bounds are clipped and counted
     in ``info["action_clipped"]``; the autopilot further limits the horizontal speed norm
-    and the descent rate (1.5 m/s), as PX4 does. NaN/inf or a wrong shape raise
-    ``ValueError``. The autopilot arms and enters OFFBOARD once setpoints have streamed for
-    ``autopilot.offboard_entry_s`` (0.5 s); until then the drone sits disarmed.
+    and the descent rate (1.5 m/s), as PX4 does. An action is 4 integers or floats (a list,
+    or an integer or floating-point array; values beyond float32 are clipped like any
+    other); NaN/inf or a wrong shape raise ``ValueError``, strings, bools, complex numbers
+    or other objects ``TypeError``. The autopilot arms and enters OFFBOARD once setpoints
+    have streamed for ``autopilot.offboard_entry_s`` (0.5 s); until then the drone sits
+    disarmed.
 
     ## Observation Space
     A ``Dict`` of float32 ``Box`` entries; ``obs_mode="sensors"`` (default) has only what
@@ -381,20 +386,41 @@ class MovingPadLandingEnv(gym.Env):
         return values
 
     def _validate_action(self, action: Any) -> np.ndarray:
+        """The action as float32, or a ValueError/TypeError that says what is wrong.
+
+        Accepted: 4 real numbers, as a sequence of Python ints/floats or an integer or
+        floating-point array. Strings, bools, complex numbers, dates or other objects are
+        refused rather than converted. Values beyond float32 (a finite 1e39, a Python int
+        of any size) become the largest float32 of their sign, so that the clipping to
+        the bounds counts them instead of a cast overflowing to inf with a warning.
+        """
         try:
-            array = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as error:
+            array = np.asarray(action)
+        except (TypeError, ValueError) as error:  # ragged nesting, a failing __array__
             raise ValueError(
                 f"action must be 4 numbers [vx, vy, vz, yaw_rate], got {action!r}"
             ) from error
+        kind = array.dtype.kind
+        if kind not in "fiu":
+            if kind != "O" or array.shape != (4,):
+                raise TypeError(
+                    f"action must be 4 numbers [vx, vy, vz, yaw_rate] (integers or floats), "
+                    f"got {action!r} (dtype {array.dtype})"
+                )
+            array, kind = _object_action_as_float64(array, action), "f"
         if array.shape != (4,):
             raise ValueError(
                 f"action must have shape (4,) = [vx, vy, vz, yaw_rate] (ENU m/s, rad/s), got "
                 f"shape {array.shape}"
             )
-        if not np.all(np.isfinite(array)):
+        # Four Python comparisons beat any numpy reduction on four values; NaN fails them.
+        if all(-_FLOAT32_MAX <= value <= _FLOAT32_MAX for value in array.tolist()):
+            if kind != "f":  # integers through float64, as they always went
+                array = array.astype(np.float64)
+            return array.astype(np.float32)
+        if not np.isfinite(array).all():
             raise ValueError(f"action must be finite, got {array.tolist()}")
-        return array.astype(np.float32)
+        return np.clip(array, -_FLOAT32_MAX, _FLOAT32_MAX).astype(np.float32)
 
     def _observe(self) -> dict[str, np.ndarray]:
         sim = self._sim
@@ -563,6 +589,23 @@ class MovingPadLandingEnv(gym.Env):
         sim.world.client.resetDebugVisualizerCamera(
             6.0, math.degrees(sim.rover.yaw_rad) - 90.0, -30.0, list(sim.drone_position_m)
         )
+
+
+def _object_action_as_float64(array: np.ndarray, action: Any) -> np.ndarray:
+    """Four Python numbers numpy could not type (an int beyond int64 next to floats, say)
+    as float64; an int beyond float64 is clamped to the float32 range (it is clipped to
+    the bounds anyway)."""
+    values = []
+    for value in array.tolist():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise TypeError(
+                f"action must be 4 numbers [vx, vy, vz, yaw_rate] (integers or floats), got "
+                f"{action!r}"
+            )
+        if isinstance(value, int) and abs(value) > _FLOAT32_MAX_INT:
+            value = _FLOAT32_MAX if value > 0 else -_FLOAT32_MAX
+        values.append(float(value))
+    return np.array(values, dtype=np.float64)
 
 
 def _child_generators(rng: np.random.Generator, n: int) -> list[np.random.Generator]:

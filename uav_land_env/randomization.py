@@ -38,6 +38,8 @@ from uav_land_env.validation import check_range
 
 if TYPE_CHECKING:  # config imports this module's config class
     from uav_land_env.config import EnvConfig
+    from uav_land_env.sensors.camera import CameraConfig
+    from uav_land_env.sensors.geometric_tags import GeometricTagModelConfig
     from uav_land_env.sensors.navigation import SensorsConfig
     from uav_land_env.sim.airframe import AirframeConfig
     from uav_land_env.sim.rover import RoverConfig
@@ -126,10 +128,13 @@ class RandomizationConfig:
                                  or self.camera_mount_rotation_rad > 0.0)
 
 
-def check_randomization_fits(randomization: RandomizationConfig, airframe: AirframeConfig) -> None:
-    """Raise if the heaviest, weakest drawable airframe could not lift off (T/W < 1.2)."""
+def check_randomization_fits(randomization: RandomizationConfig, config: EnvConfig) -> None:
+    """Raise if some drawable episode would be invalid: an airframe that could not lift
+    off (T/W < 1.2), or a drawn value outside its field's range (a 190 m circle scaled by
+    1.2, say), which would otherwise fail only at the reset that draws it."""
     if not randomization.enabled:
         return
+    airframe = config.airframe
     heaviest_n = airframe.hover_thrust_n * (1.0 + randomization.mass_fraction)
     weakest_n = 4.0 * airframe.max_thrust_per_motor_n * (1.0 - randomization.max_thrust_fraction)
     if weakest_n < _MIN_THRUST_TO_WEIGHT * heaviest_n:
@@ -138,13 +143,34 @@ def check_randomization_fits(randomization: RandomizationConfig, airframe: Airfr
             f"airframe with a thrust-to-weight ratio of {weakest_n / heaviest_n:.2f} "
             f"(< {_MIN_THRUST_TO_WEIGHT}); narrow one of the ranges"
         )
+    # Every drawn field is monotonic in its one draw and every range an interval, so the
+    # draws at both ends of [-1, 1] bound every episode.
+    for end in (-1.0, 1.0):
+        values = _values(randomization, np.full(_N_DRAWS, end))
+        for section, scaled, ranges in _SECTIONS:
+            try:
+                scaled(config, values)
+            except (ValueError, TypeError) as error:
+                message = str(error)
+                if not message.startswith(f"{section}."):
+                    message = f"{section}.{message}"
+                names = ", ".join(f"randomization.{name}" for name in ranges)
+                side = "low" if end < 0 else "high"
+                raise ValueError(
+                    f"at the {side} end of their ranges, {names} draw an invalid {section}: "
+                    f"{message}; narrow the ranges or move the nominal value inward"
+                ) from error
 
 
 def draw_randomization(
     randomization: RandomizationConfig, rng: np.random.Generator
 ) -> dict[str, float]:
     """One episode's values: scale factors (``*_scale``) and offsets, named with units."""
-    u = rng.uniform(-1.0, 1.0, size=_N_DRAWS)
+    return _values(randomization, rng.uniform(-1.0, 1.0, size=_N_DRAWS))
+
+
+def _values(randomization: RandomizationConfig, u: np.ndarray) -> dict[str, float]:
+    """The named values for the uniform draws ``u`` (each in ``[-1, 1]``)."""
     r = randomization
     noise = r.sensor_noise_fraction
     du, dv = (r.camera_principal_point_px * u[_DRAWS["principal_point"]]).tolist()
@@ -178,10 +204,20 @@ def draw_randomization(
 def episode_config(config: EnvConfig, values: dict[str, float]) -> EnvConfig:
     """The nominal ``config`` with one episode's drawn ``values`` (from
     :func:`draw_randomization`) applied; every section validates itself again."""
-    replace = dataclasses.replace
+    return dataclasses.replace(
+        config,
+        airframe=_scaled_airframe(config, values),
+        camera=_scaled_camera(config, values),
+        sensors=_scaled_sensors(config, values),
+        tag_model=_scaled_tag_model(config, values),
+        rover=_scaled_rover(config, values),
+    )
+
+
+def _scaled_airframe(config: EnvConfig, values: dict[str, float]) -> AirframeConfig:
     a = config.airframe
     drag = values["drag_scale"]
-    airframe = replace(
+    return dataclasses.replace(
         a,
         mass_kg=a.mass_kg * values["mass_scale"],
         inertia_kgm2=tuple(i * values["inertia_scale"] for i in a.inertia_kgm2),
@@ -190,10 +226,13 @@ def episode_config(config: EnvConfig, values: dict[str, float]) -> EnvConfig:
         drag_linear_ns_per_m=tuple(d * drag for d in a.drag_linear_ns_per_m),
         drag_quadratic_ns2_per_m2=tuple(d * drag for d in a.drag_quadratic_ns2_per_m2),
     )
+
+
+def _scaled_camera(config: EnvConfig, values: dict[str, float]) -> CameraConfig:
     c = config.camera
     # A longer focal length narrows the field of view: tan(hfov / 2) = (W / 2) / f.
     hfov_rad = 2.0 * math.atan(math.tan(c.hfov_rad / 2.0) / values["camera_focal_length_scale"])
-    camera = replace(
+    return dataclasses.replace(
         c,
         hfov_rad=hfov_rad,
         principal_point_offset_px=(
@@ -206,16 +245,11 @@ def episode_config(config: EnvConfig, values: dict[str, float]) -> EnvConfig:
             c.mount_rotation_rad[2] + values["camera_mount_yaw_rad"],
         ),
     )
-    return replace(
-        config,
-        airframe=airframe,
-        camera=camera,
-        sensors=_scaled_sensors(config, values),
-        tag_model=replace(
-            config.tag_model,
-            pixel_noise_px=config.tag_model.pixel_noise_px * values["tag_noise_scale"],
-        ),
-        rover=_scaled_rover(config, values),
+
+
+def _scaled_tag_model(config: EnvConfig, values: dict[str, float]) -> GeometricTagModelConfig:
+    return dataclasses.replace(
+        config.tag_model, pixel_noise_px=config.tag_model.pixel_noise_px * values["tag_noise_scale"]
     )
 
 
@@ -261,3 +295,15 @@ def _scaled_rover(config: EnvConfig, values: dict[str, float]) -> RoverConfig:
         stop_and_go_stop_s=r.stop_and_go_stop_s * k,
         waypoint_area_m=r.waypoint_area_m * k,
     )
+
+
+# Section, its derivation and the ranges that drive it, for check_randomization_fits.
+_SECTIONS = (
+    ("airframe", _scaled_airframe, ("mass_fraction", "inertia_fraction", "max_thrust_fraction",
+                                    "motor_time_constant_fraction", "drag_fraction")),
+    ("camera", _scaled_camera, ("camera_focal_length_fraction", "camera_principal_point_px",
+                                "camera_mount_rotation_rad")),
+    ("sensors", _scaled_sensors, ("sensor_noise_fraction",)),
+    ("tag_model", _scaled_tag_model, ("sensor_noise_fraction",)),
+    ("rover", _scaled_rover, ("rover_trajectory_fraction",)),
+)

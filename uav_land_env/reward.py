@@ -23,7 +23,7 @@ term                   value per step
 
 ``aborted`` (returned to launch and landed at home) earns no success bonus and no crash
 penalty: it is the right end when a fault (a low battery) rules the landing out. Its small
-``abort_penalty`` (5, against 25 off the pad and 50 for a crash) keeps it from being a free
+``abort_penalty`` (5, against 10 off the pad or for a crash) keeps it from being a free
 way out of an episode where a landing was possible; flying home also loses the progress
 term's approach, so an abort never pays more than trying.
 """

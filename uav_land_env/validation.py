@@ -12,13 +12,21 @@ from typing import Any
 
 
 def check_finite(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise if it is not a finite real number."""
+    """Return ``value`` as a float, or raise if it is not a finite real number.
+
+    ``-0.0`` comes back as ``0.0``: it passes every ``>= 0`` check, but a generator's
+    ``uniform(-x, x)`` reads the sign and refuses ``uniform(0.0, -0.0)``.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # a Python int beyond float64
+        raise ValueError(f"{name} must be finite, got an integer of {value.bit_length()} bits "
+                         "(beyond float64)") from None
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}")
-    return value
+    return value + 0.0  # -0.0 + 0.0 is 0.0; every other value is unchanged
 
 
 def check_range(

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from uav_land_env.sim.rover import Rover, RoverConfig
+from uav_land_env.sim.rover import ROVER_RANGES, Rover, RoverConfig
 from uav_land_env.sim.trajectories import (
     TRAJECTORY_KINDS,
     Path,
@@ -324,11 +324,62 @@ def test_speed_limit_brakes_ahead_of_the_end_at_max_accel() -> None:
         ({"max_accel_mps2": 0.0}, ValueError, "max_accel_mps2"),
         ({"roof_size_m": (1.2, -0.8)}, ValueError, r"roof_size_m\[1\]"),
         ({"lane_change_period_m": 20.0}, ValueError, "lane_change_period_m"),
+        # Physical ranges: each of these used to fail only at reset, deep in the path code
+        # (MemoryError, OverflowError, ZeroDivisionError) or to make a reset take seconds.
+        ({"max_accel_mps2": 1e-6}, ValueError, r"max_accel_mps2 must be in \[0.1, 20\]"),
+        ({"max_yaw_rate_radps": 1e300}, ValueError, "max_yaw_rate_radps"),
+        ({"circle_radius_m": 1e-3}, ValueError, "circle_radius_m"),
+        ({"circle_radius_m": 1e6}, ValueError, "circle_radius_m"),
+        ({"figure8_half_width_m": 1e6}, ValueError, "figure8_half_width_m"),
+        ({"lane_width_m": 1e9}, ValueError, "lane_width_m"),
+        ({"start_position_m": (0.0, 1e20)}, ValueError, r"start_position_m\[1\]"),
+        ({"start_position_jitter_m": 1e20}, ValueError, "start_position_jitter_m"),
+        ({"roof_height_m": 0.1}, ValueError, "roof_height_m"),  # below the chassis
+        ({"roof_size_m": (1.2, 50.0)}, ValueError, r"roof_size_m\[1\]"),
+        ({"speed_jitter_mps": 10**400}, ValueError, "speed_jitter_mps"),
     ],
 )
 def test_bad_config_names_the_field(changes: dict, error: type, field: str) -> None:
     with pytest.raises(error, match=field):
         RoverConfig(**changes)
+
+
+def test_negative_zero_jitters_are_stored_as_zero() -> None:
+    # -0.0 passes ">= 0", but rng.uniform(-x, x) reads its sign: uniform(0.0, -0.0) raises.
+    config = RoverConfig(speed_jitter_mps=-0.0, start_yaw_jitter_rad=-0.0,
+                         start_position_jitter_m=-0.0)
+    for name in ("speed_jitter_mps", "start_yaw_jitter_rad", "start_position_jitter_m"):
+        assert math.copysign(1.0, getattr(config, name)) == 1.0, name
+    Rover().reset(config, np.random.default_rng(0), 1.0)
+
+
+def _edge_configs() -> dict[str, dict[str, object]]:
+    low = {name: (lo, lo) if name in ("start_position_m", "roof_size_m") else lo
+           for name, (lo, _) in ROVER_RANGES.items()}
+    high = {name: (hi, hi) if name in ("start_position_m", "roof_size_m") else hi
+            for name, (_, hi) in ROVER_RANGES.items()}
+    smallest_shapes = {name: low[name] for name in (
+        "circle_radius_m", "figure8_half_width_m", "lane_change_length_m",
+        "lane_change_period_m", "waypoint_area_m", "waypoint_min_turn_radius_m")}
+    largest_shapes = {name: high[name] for name in smallest_shapes}
+    return {
+        "all-low": low,
+        "all-high": high,
+        "fast-sluggish-tight": {**smallest_shapes, "speed_mps": 8.0, "max_accel_mps2": 0.1,
+                                "max_yaw_rate_radps": 0.05, "lane_width_m": 20.0},
+        "fast-agile-wide": {**largest_shapes, "speed_mps": 8.0, "max_accel_mps2": 20.0,
+                            "max_yaw_rate_radps": 10.0},
+    }
+
+
+@pytest.mark.parametrize("edge", sorted(_edge_configs()))
+@pytest.mark.parametrize("kind", TRAJECTORY_KINDS)
+def test_every_range_edge_resets_and_drives_within_limits(kind: str, edge: str) -> None:
+    # A path as long as the env's: the registered 2400 steps at 20 Hz plus 5 s.
+    config = RoverConfig(trajectory=kind, **_edge_configs()[edge])
+    run = simulate(config, seed=3, sim_s=3.0, duration_s=125.0)
+    assert np.all(np.isfinite(np.column_stack([run.xy_m, run.yaw_rad, run.speed_mps])))
+    assert_within_limits(run, config)
 
 
 def test_config_accepts_lists_from_yaml_and_stores_tuples() -> None:

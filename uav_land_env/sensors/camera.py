@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uav_land_env.validation import check_int_range, check_positive, check_range, check_vector
+from uav_land_env.validation import check_int_range, check_range, check_vector
 
 #: Camera axes (columns) expressed in the body FLU frame; see the module docstring.
 R_BODY_CAMERA: np.ndarray = np.array(
@@ -108,7 +108,7 @@ class CameraConfig:
         )
         mount = check_vector("mount_position_body_m", self.mount_position_body_m, 3, -2.0, 2.0)
         object.__setattr__(self, "mount_position_body_m", mount)
-        check_positive("near_clip_m", self.near_clip_m)
+        check_range("near_clip_m", self.near_clip_m, 1e-4, 1.0)
         du, dv = check_vector("principal_point_offset_px", self.principal_point_offset_px, 2)
         check_range("principal_point_offset_px[0]", du, -self.width_px / 4, self.width_px / 4)
         check_range("principal_point_offset_px[1]", dv, -self.height_px / 4, self.height_px / 4)

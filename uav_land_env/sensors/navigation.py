@@ -18,10 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uav_land_env.validation import check_positive, check_range
+from uav_land_env.validation import check_range
 
 #: Age reported for a measurement that has never been received.
 MAX_AGE_S = 60.0
+#: Correlation times of the wandering errors: 10 ms (white, in effect) to about 12 days.
+_TIME_CONSTANT_RANGE_S = (0.01, 1.0e6)
 
 
 def _gauss_markov_step(
@@ -61,7 +63,8 @@ class DroneOdometryConfig:
         for name in ("position_noise_m", "velocity_noise_mps", "attitude_noise_rad",
                      "angular_velocity_noise_radps", "position_drift_m", "vertical_drift_m"):
             check_range(f"sensors.drone_odometry.{name}", getattr(self, name), 0.0, 10.0)
-        check_positive("sensors.drone_odometry.drift_time_constant_s", self.drift_time_constant_s)
+        check_range("sensors.drone_odometry.drift_time_constant_s", self.drift_time_constant_s,
+                    *_TIME_CONSTANT_RANGE_S)
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,8 @@ class GpsConfig:
         check_range("sensors.gps.rate_hz", self.rate_hz, 0.1, 1000.0)
         check_range("sensors.gps.noise_m", self.noise_m, 0.0, 50.0)
         check_range("sensors.gps.bias_m", self.bias_m, 0.0, 50.0)
-        check_positive("sensors.gps.bias_time_constant_s", self.bias_time_constant_s)
+        check_range("sensors.gps.bias_time_constant_s", self.bias_time_constant_s,
+                    *_TIME_CONSTANT_RANGE_S)
 
 
 @dataclass(frozen=True)
@@ -112,7 +116,8 @@ class ImuConfig:
         check_range("sensors.imu.rate_hz", self.rate_hz, 0.1, 1000.0)
         check_range("sensors.imu.noise_radps", self.noise_radps, 0.0, 5.0)
         check_range("sensors.imu.bias_radps", self.bias_radps, 0.0, 5.0)
-        check_positive("sensors.imu.bias_time_constant_s", self.bias_time_constant_s)
+        check_range("sensors.imu.bias_time_constant_s", self.bias_time_constant_s,
+                    *_TIME_CONSTANT_RANGE_S)
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,6 @@ import math
 from dataclasses import dataclass
 
 from uav_land_env.validation import (
-    check_non_negative,
-    check_positive,
     check_range,
     check_vector,
 )
@@ -81,22 +79,24 @@ class AirframeConfig:
         check_vector(
             "airframe.drag_quadratic_ns2_per_m2", self.drag_quadratic_ns2_per_m2, 3, 0.0, 100.0
         )
-        check_non_negative("airframe.angular_drag_nms_per_rad", self.angular_drag_nms_per_rad)
+        check_range("airframe.angular_drag_nms_per_rad", self.angular_drag_nms_per_rad, 0.0, 1.0)
         check_vector("airframe.body_half_extents_m", self.body_half_extents_m, 3, 0.01, 2.0)
         check_vector("airframe.leg_offset_m", self.leg_offset_m, 2, 0.0, 2.0)
         check_range("airframe.leg_length_m", self.leg_length_m, 0.05, 1.0)
-        check_positive("airframe.foot_radius_m", self.foot_radius_m)
+        check_range("airframe.foot_radius_m", self.foot_radius_m, 0.001, 0.2)
         if self.leg_length_m <= self.body_half_extents_m[2] + self.foot_radius_m:
             raise ValueError(
-                "airframe.leg_length_m must exceed body_half_extents_m[2] + foot_radius_m so "
-                f"that the feet reach below the body; got {self.leg_length_m:g}"
+                "airframe.leg_length_m must exceed airframe.body_half_extents_m[2] + "
+                "airframe.foot_radius_m so that the feet reach below the body; got "
+                f"{self.leg_length_m:g} <= {self.body_half_extents_m[2]:g} + "
+                f"{self.foot_radius_m:g}"
             )
         weight_n = self.mass_kg * 9.81
         if 4.0 * self.max_thrust_per_motor_n < 1.2 * weight_n:
             raise ValueError(
-                "airframe.max_thrust_per_motor_n is too small to fly: 4 motors give "
-                f"{4 * self.max_thrust_per_motor_n:g} N for a weight of {weight_n:.1f} N "
-                "(need a thrust-to-weight ratio of at least 1.2)"
+                "airframe.max_thrust_per_motor_n is too small to fly airframe.mass_kg = "
+                f"{self.mass_kg:g} kg: 4 motors give {4 * self.max_thrust_per_motor_n:g} N for "
+                f"a weight of {weight_n:.1f} N (need a thrust-to-weight ratio of at least 1.2)"
             )
 
     @property

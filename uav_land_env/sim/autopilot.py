@@ -42,7 +42,6 @@ from uav_land_env.frames import (
 from uav_land_env.sim.airframe import AirframeConfig
 from uav_land_env.validation import (
     check_choice,
-    check_positive,
     check_range,
 )
 
@@ -104,14 +103,23 @@ class AutopilotConfig:
         check_range("autopilot.max_up_speed_mps", self.max_up_speed_mps, 0.1, 10.0)
         check_range("autopilot.max_down_speed_mps", self.max_down_speed_mps, 0.1, 10.0)
         check_range("autopilot.max_tilt_rad", self.max_tilt_rad, 0.05, math.radians(80.0))
-        check_range("autopilot.max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, 6.0)
+        # The four action bounds are positive: the env divides by them (action smoothness).
+        check_range("autopilot.max_yaw_rate_radps", self.max_yaw_rate_radps, 0.05, 6.0)
         for name in (
             "velocity_p_xy", "velocity_p_z", "position_p_xy", "position_p_z",
             "attitude_p_roll_pitch", "attitude_p_yaw", "rate_p_roll_pitch", "rate_p_yaw",
-            "max_rate_roll_pitch_radps", "max_rate_yaw_radps", "land_speed_mps",
-            "rtl_speed_mps", "offboard_loss_timeout_s", "land_detect_time_s",
         ):  # fmt: skip
-            check_positive(f"autopilot.{name}", getattr(self, name))
+            check_range(f"autopilot.{name}", getattr(self, name), 0.0, 1000.0,
+                        low_inclusive=False)
+        # PX4 caps MC_*RATE_MAX at 1800 deg/s (31.4 rad/s).
+        for name in ("max_rate_roll_pitch_radps", "max_rate_yaw_radps"):
+            check_range(f"autopilot.{name}", getattr(self, name), 0.0, 31.5, low_inclusive=False)
+        check_range("autopilot.land_speed_mps", self.land_speed_mps, 0.0, 10.0,
+                    low_inclusive=False)
+        check_range("autopilot.rtl_speed_mps", self.rtl_speed_mps, 0.0, 30.0, low_inclusive=False)
+        for name in ("offboard_loss_timeout_s", "land_detect_time_s"):
+            check_range(f"autopilot.{name}", getattr(self, name), 0.0, 1000.0,
+                        low_inclusive=False)
         for name in ("velocity_i_xy", "velocity_i_z", "rate_i_roll_pitch", "rate_i_yaw",
                      "rate_d_roll_pitch", "offboard_entry_s"):
             check_range(f"autopilot.{name}", getattr(self, name), 0.0, 1000.0)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from uav_land_env.validation import check_positive, check_range
+from uav_land_env.validation import check_range
 
 
 @dataclass(frozen=True)
@@ -31,9 +31,10 @@ class BatteryConfig:
     drain_multiplier: float = 1.0
 
     def __post_init__(self) -> None:
-        check_positive("battery.capacity_wh", self.capacity_wh)
+        # From a tiny racing pack to a heavy-lift one; the drain divides by the capacity.
+        check_range("battery.capacity_wh", self.capacity_wh, 0.1, 10000.0)
         check_range("battery.initial_soc", self.initial_soc, 0.0, 1.0)
-        check_positive("battery.hover_power_w", self.hover_power_w)
+        check_range("battery.hover_power_w", self.hover_power_w, 1.0, 100000.0)
         check_range("battery.avionics_power_w", self.avionics_power_w, 0.0, 1000.0)
         check_range("battery.drain_multiplier", self.drain_multiplier, 0.0, 1000.0)
 

@@ -43,7 +43,6 @@ from uav_land_env.sim.trajectories import (
 )
 from uav_land_env.validation import (
     check_choice,
-    check_non_negative,
     check_positive,
     check_range,
     check_vector,
@@ -53,6 +52,36 @@ TRAJECTORY_CHOICES = (*TRAJECTORY_KINDS, "random")
 """Values accepted by ``RoverConfig.trajectory``: the concrete kinds, or one drawn per episode."""
 
 _PATH_MARGIN_M = 1.0  # path beyond the planned drive, so the rover never runs off it early
+
+#: ``(low, high)`` of every number of :class:`RoverConfig`, inclusive: what a real ground
+#: vehicle does, in a world the drone chases it across (``task.max_rover_distance_m`` is
+#: 100 m by default). The bounds also keep a reset cheap and exact: the path is sampled
+#: every 5 cm and its periodic shapes are measured a whole loop at a time, so the slowest
+#: braking (0.1 m/s^2 from 8 m/s: 320 m) and the longest loop (a 200 m circle or figure
+#: eight, about 1.3 km) keep a 2 min episode's path to a few 10^4 samples, built in tens
+#: of ms; and 1 km from the origin, positions keep 10^-13 m of resolution.
+ROVER_RANGES: dict[str, tuple[float, float]] = {
+    "speed_mps": (0.0, MAX_ROVER_SPEED_MPS),
+    "speed_jitter_mps": (0.0, MAX_ROVER_SPEED_MPS),
+    "start_position_m": (-1000.0, 1000.0),  # each coordinate
+    "start_position_jitter_m": (0.0, 100.0),
+    "start_yaw_rad": (-math.pi, math.pi),
+    "start_yaw_jitter_rad": (0.0, math.pi),
+    "max_accel_mps2": (0.1, 20.0),  # a gentle cart to an emergency stop
+    "max_yaw_rate_radps": (0.05, 10.0),  # a skid-steer robot spins at a few rad/s
+    "circle_radius_m": (1.0, 200.0),
+    "figure8_half_width_m": (3.0, 200.0),  # its tightest turn, a third of it: 1 m at least
+    "lane_width_m": (0.1, 20.0),
+    "lane_change_length_m": (1.0, 500.0),
+    "lane_change_period_m": (2.0, 1000.0),
+    "stop_and_go_drive_s": (0.1, 600.0),
+    "stop_and_go_stop_s": (0.1, 600.0),
+    "waypoint_area_m": (1.0, 1000.0),
+    "waypoint_min_turn_radius_m": (0.5, 200.0),
+    "roof_size_m": (0.1, 5.0),  # each side
+    # The chassis box starts 0.15 m up (sim/world.py ROVER_CHASSIS_CLEARANCE_M).
+    "roof_height_m": (0.2, 3.0),
+}
 _DRIVE, _BRAKE, _STOP = "drive", "brake", "stop"  # stop_and_go phases
 
 
@@ -60,7 +89,9 @@ _DRIVE, _BRAKE, _STOP = "drive", "brake", "stop"  # stop_and_go phases
 class RoverConfig:
     """How the rover drives: trajectory shape, speed, start pose and roof geometry.
 
-    All lengths in metres, angles in radians (ENU, yaw 0 = east, counter-clockwise).
+    All lengths in metres, angles in radians (ENU, yaw 0 = east, counter-clockwise). Every
+    number has a physical range, listed in :data:`ROVER_RANGES` (a value outside fails
+    with the field's name and the range).
 
     Attributes:
         trajectory: one of ``straight``, ``circle``, ``figure8``, ``lane_change``,
@@ -114,39 +145,20 @@ class RoverConfig:
 
     def __post_init__(self) -> None:
         check_choice("trajectory", self.trajectory, TRAJECTORY_CHOICES)
-        check_range("speed_mps", self.speed_mps, 0.0, MAX_ROVER_SPEED_MPS)
-        check_range("speed_jitter_mps", self.speed_jitter_mps, 0.0, MAX_ROVER_SPEED_MPS)
-        object.__setattr__(
-            self, "start_position_m", check_vector("start_position_m", self.start_position_m, 2)
-        )
-        check_non_negative("start_position_jitter_m", self.start_position_jitter_m)
-        check_range("start_yaw_rad", self.start_yaw_rad, -math.pi, math.pi)
-        check_range("start_yaw_jitter_rad", self.start_yaw_jitter_rad, 0.0, math.pi)
-        for name in (
-            "max_accel_mps2",
-            "max_yaw_rate_radps",
-            "circle_radius_m",
-            "figure8_half_width_m",
-            "lane_width_m",
-            "lane_change_length_m",
-            "lane_change_period_m",
-            "stop_and_go_drive_s",
-            "stop_and_go_stop_s",
-            "waypoint_area_m",
-            "waypoint_min_turn_radius_m",
-            "roof_height_m",
-        ):
-            check_positive(name, getattr(self, name))
+        for name, (low, high) in ROVER_RANGES.items():
+            value = getattr(self, name)
+            if name in ("start_position_m", "roof_size_m"):
+                value = check_vector(name, value, 2, low, high)
+            else:
+                value = check_range(name, value, low, high)
+            # The checked value: a float, and -0.0 (which rng.uniform(-x, x) refuses) as 0.0.
+            object.__setattr__(self, name, value)
         if self.lane_change_period_m < 2.0 * self.lane_change_length_m:
             raise ValueError(
                 f"lane_change_period_m must be at least 2 * lane_change_length_m "
                 f"({2.0 * self.lane_change_length_m:g}) to fit a change out and back, "
                 f"got {self.lane_change_period_m:g}"
             )
-        roof_size_m = check_vector("roof_size_m", self.roof_size_m, 2)
-        for i, side_m in enumerate(roof_size_m):
-            check_positive(f"roof_size_m[{i}]", side_m)
-        object.__setattr__(self, "roof_size_m", roof_size_m)
 
 
 class Rover:
