@@ -87,6 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = _policies(args)
     out = Path(args.out)
     run_labels = set(args.only or LABELS)
+    for label, _, _ in rows:  # fail before the hour of evaluations, not after
+        earlier = out / "eval" / label / "evaluation.json"
+        if label not in run_labels and not earlier.is_file():
+            parser.error(f"{earlier} does not exist: run with --only {label} first (or "
+                         "without --only)")
     jobs = [(label, spec, scenario, episodes) for label, spec, episodes in rows
             for scenario in suite.scenarios if label in run_labels]
     results: dict[tuple[str, str], list] = {}
@@ -104,11 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     json_paths = []
     for label, spec, episodes in rows:
         if label not in run_labels:
-            earlier = out / "eval" / label / "evaluation.json"
-            if not earlier.is_file():
-                raise SystemExit(f"benchmark_report: error: {earlier} does not exist; run "
-                                 f"with --only {label} first")
-            json_paths.append(earlier)
+            json_paths.append(out / "eval" / label / "evaluation.json")
             continue
         records = [r for s in suite.scenarios for r in results[(label, s)]]
         summaries = [summarize(results[(label, s)]) for s in suite.scenarios]
