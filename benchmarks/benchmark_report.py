@@ -129,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         f"with {args.workers} workers; evaluation time per policy, one core each: {timing}).\n\n"
         f"Tag source: {args.tag_source}. {suite.description}\n\n{table}"
     )
+    report = report.replace(f"{ROOT}/", "")  # repository-relative source paths
     paths["md"].write_text(report)
     print(report)
     print("wrote " + ", ".join(str(p) for p in paths.values()))
