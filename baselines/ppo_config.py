@@ -20,6 +20,7 @@ from uav_land_env.observations import OBSERVATION_LAYOUTS
 
 ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
 TRAINABLE_OBS_MODES = ("state", "sensors")
+VEC_ENVS = ("subprocess", "dummy")
 # ----------------------------------------------------------------------------- validation
 _PPO_INT_KEYS = {"n_steps": 2, "batch_size": 2, "n_epochs": 1, "sde_sample_freq": -1}
 _PPO_FLOAT_KEYS = {  # key: (low, high, low inclusive)
@@ -30,7 +31,8 @@ _PPO_SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 _PPO_BOOL_KEYS = ("normalize_advantage", "use_sde")
 PPO_KEYS = (*_PPO_INT_KEYS, *_PPO_FLOAT_KEYS, *_PPO_SCHEDULE_KEYS, *_PPO_BOOL_KEYS, "target_kl")
 TOP_LEVEL_KEYS = (
-    "n_timesteps", "policy", "n_envs", "normalize", "policy_kwargs", *PPO_KEYS, "env_kwargs",
+    "n_timesteps", "policy", "n_envs", "vec_env", "normalize", "policy_kwargs", *PPO_KEYS,
+    "env_kwargs",
     "curriculum", "eval_freq", "n_eval_episodes", "eval_scenario", "checkpoint_freq",
 )
 ENV_KWARGS_KEYS = ("obs_mode", "scenario", "tag_source", "action_scale", "overrides",
@@ -40,6 +42,16 @@ NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "norm_ob
                   "epsilon")
 POLICY_KWARGS_KEYS = ("net_arch", "activation_fn", "log_std_init", "ortho_init",
                       "share_features_extractor", "full_std")
+
+
+def check_vec_env(where: str, value: Any) -> str:
+    """``subprocess`` (SubprocVecEnv: one process per env) or ``dummy`` (DummyVecEnv: all
+    envs in the training process, no pipes; faster when an env step costs less than the
+    inter-process round trip, as here with 2 envs on 2 cores)."""
+    if value not in VEC_ENVS:
+        raise ValueError(f"{where} must be one of {', '.join(map(repr, VEC_ENVS))}, got "
+                         f"{value!r}")
+    return value
 
 
 def _unknown_keys(where: str, keys, allowed) -> None:
@@ -280,6 +292,7 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
     }
     if hp["n_envs"] != "auto":
         hp["n_envs"] = _int(f"{where}.n_envs (or 'auto' = one per core)", hp["n_envs"], 1)
+    hp["vec_env"] = check_vec_env(f"{where}.vec_env", raw.get("vec_env", "subprocess"))
     for key, low in _PPO_INT_KEYS.items():
         if key in raw:
             hp[key] = _int(f"{where}.{key}", raw[key], low)

@@ -52,7 +52,9 @@ from baselines.ppo_config import (
     _PPO_SCHEDULE_KEYS,
     PPO_KEYS,
     TRAINABLE_OBS_MODES,
+    VEC_ENVS,
     _int,
+    check_vec_env,
     load_hyperparameters,
 )
 from uav_land_env import ENV_ID
@@ -309,6 +311,7 @@ def train(
     progress: bool = True,
     command: str | None = None,
     init_model: str | Path | None = None,
+    vec_env: str | None = None,
 ) -> Path:
     """Train PPO from a hyperparameter file; returns the path of the final ``model.zip``.
 
@@ -317,8 +320,9 @@ def train(
     instead of a fresh network: the second part of a two-part recipe. Its observation and
     action spaces must be this file's.
 
-    ``timesteps`` / ``n_envs`` override the file's ``n_timesteps`` / ``n_envs`` (``auto``:
-    one env per core). The folder layout is in this module's docstring. With more than one
+    ``timesteps`` / ``n_envs`` / ``vec_env`` override the file's ``n_timesteps`` /
+    ``n_envs`` (``auto``: one env per core) / ``vec_env`` (``subprocess`` or ``dummy``).
+    The folder layout is in this module's docstring. With ``subprocess`` and more than one
     env the envs run in SubprocVecEnv worker processes (started by ``forkserver``), so a
     script calling this needs the ``if __name__ == "__main__":`` guard.
     """
@@ -336,6 +340,8 @@ def train(
     if n_envs is None:
         n_envs = hp["n_envs"]
     n_envs = (os.cpu_count() or 1) if n_envs == "auto" else _int("n_envs", n_envs, 1)
+    vec_env = check_vec_env("vec_env", vec_env if vec_env is not None else hp["vec_env"])
+    in_subprocesses = vec_env == "subprocess" and n_envs > 1
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (Curriculum, Outcomes, Progress, SaveVecNormalize, SeededEval) = _callback_classes()
@@ -346,7 +352,7 @@ def train(
 
     def build_env(index: int, previous=None):
         venv = make_vec_env(_stage_env_kwargs(hp, stages[index]), n_envs,
-                            _env_seed(seed, index), subprocess=n_envs > 1,
+                            _env_seed(seed, index), subprocess=in_subprocesses,
                             monitor_file=out / "monitor" / f"stage{index}")
         venv = _normalized(venv, hp, training=True)
         if previous is not None and hp["normalize"]:
@@ -416,7 +422,7 @@ def train(
         "env_id": ENV_ID,
         "seed": seed,
         "n_envs": n_envs,
-        "vec_env": "SubprocVecEnv" if n_envs > 1 else "DummyVecEnv",
+        "vec_env": "SubprocVecEnv" if in_subprocesses else "DummyVecEnv",
         "timesteps_requested": total,
         "steps": int(model.num_timesteps),
         "wall_time_s": time.perf_counter() - wall_start,
@@ -698,6 +704,9 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
                         help="output folder (default: runs/<config file name>)")
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of PPO and of the training envs (default: 0)")
+    parser.add_argument("--vec-env", choices=VEC_ENVS, default=None,
+                        help="subprocess (one process per env) or dummy (all envs in this "
+                        "process); default: the file's vec_env, else subprocess")
     parser.add_argument("--init-model", default=None,
                         help="start from this saved model (.zip, with its VecNormalize "
                         "statistics beside it) instead of fresh weights")
@@ -712,7 +721,7 @@ def run_train(args: argparse.Namespace) -> int:
     try:
         model_path = train(args.config, args.timesteps, args.n_envs, out, args.seed,
                            progress=not args.no_progress, command=command,
-                           init_model=args.init_model)
+                           init_model=args.init_model, vec_env=args.vec_env)
     except (ValueError, ImportError) as error:
         print(f"uav-land train: error: {error}", file=sys.stderr)
         return 2

@@ -2,10 +2,11 @@
 
 Trains the shipped PPO configurations for a fixed number of steps (checkpoints and the
 evaluation callback off, so only rollouts and updates are timed) with 1, 2 and 4
-environments, and, side by side in the same run, the bare environment's steps per second
-in this process (random actions, one core): the ratio says how much of the machine PPO's
-rollout and update leave to the simulation. Goal: at least 1,000 env steps/s with 2
-environments. Writes ``results/benchmarks/ppo_throughput.{json,md}``.
+environments, each in SubprocVecEnv worker processes and in one DummyVecEnv process, and,
+side by side in the same run, the bare environment's steps per second in this process
+(random actions, one core): the ratio says how much of the machine PPO's rollout and
+update leave to the simulation. Goal: at least 1,000 env steps/s with 2 environments.
+Writes ``results/benchmarks/ppo_throughput.{json,md}``.
 
     python benchmarks/ppo_throughput.py                    # 40 k steps per setting
     python benchmarks/ppo_throughput.py --steps 10000 --n-envs 2
@@ -71,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--obs-mode", choices=sorted(CONFIGS), action="append",
                         help="observation modes (default: state and sensors)")
     args = parser.parse_args(argv)
+    from baselines.ppo_config import VEC_ENVS
     from baselines.train import train
 
     rows, records = [], []
@@ -79,18 +81,21 @@ def main(argv: list[str] | None = None) -> int:
         for obs_mode in args.obs_mode or ["state", "sensors"]:
             config = _timing_config(CONFIGS[obs_mode], folder)
             bare = _bare_env_steps_per_s(obs_mode, 5_000)
-            for n_envs in args.n_envs or [1, 2, 4]:
-                out = folder / f"{obs_mode}_{n_envs}"
+            for n_envs, vec_env in [(n, v) for n in args.n_envs or [1, 2, 4]
+                                    for v in (("dummy",) if n == 1 else VEC_ENVS)]:
+                out = folder / f"{obs_mode}_{n_envs}_{vec_env}"
                 train(config, timesteps=args.steps, n_envs=n_envs, out_dir=out,
-                      progress=False)
+                      progress=False, vec_env=vec_env)
                 record = json.loads((out / "training.json").read_text())
                 rate = record["steps_per_s"]
-                records.append({"obs_mode": obs_mode, "n_envs": n_envs, "steps": record["steps"],
+                records.append({"obs_mode": obs_mode, "n_envs": n_envs,
+                                "vec_env": record["vec_env"], "steps": record["steps"],
                                 "ppo_steps_per_s": rate, "bare_env_steps_per_s": bare})
-                rows.append([obs_mode, n_envs, f"{record['steps']:,}", f"{rate:,.0f}",
+                rows.append([obs_mode, n_envs, record["vec_env"], f"{record['steps']:,}",
+                             f"{rate:,.0f}",
                              f"{bare:,.0f}", f"{rate / bare:.2f}"])
                 print(rows[-1], flush=True)
-    table = markdown_table(["observations", "envs", "steps", "PPO env steps/s",
+    table = markdown_table(["observations", "envs", "vec env", "steps", "PPO env steps/s",
                             "bare env steps/s (1 core)", "ratio"], rows)
     command = "python benchmarks/ppo_throughput.py " + " ".join(argv or sys.argv[1:])
     facts = machine_facts()

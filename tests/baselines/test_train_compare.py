@@ -128,6 +128,8 @@ def test_policy_kwargs_string_and_mapping_agree(tmp_path):
          r"norm_obs_keys \(obs_mode 'state'\): unknown key\(s\) 'tag_visible'"),
         ("MovingPadLanding-v0:", "MovingPadLanding-v1:", r"one top-level key, the env id"),
         ("  n_epochs: 2", "  n_epochs: [2", r"malformed YAML"),
+        ("  n_envs: 1", "  n_envs: 1\n  vec_env: threads",
+         r"vec_env must be one of 'subprocess', 'dummy', got 'threads'"),
     ],
 )
 def test_bad_hyperparameters_are_named(tmp_path, old, new, match):
@@ -373,3 +375,15 @@ def test_ppo_episode_logs_for_plots(runs, obs_mode, tmp_path):
     # A state agent's log has truth but no sensor readings; a sensors agent's has both.
     assert np.isnan(log.gps_fix_m).all() == (obs_mode == "state")
     assert len(make_reference_plots(log, tmp_path)) == 5
+
+
+def test_dummy_vec_env_trains_two_envs_in_process(tmp_path):
+    import baselines.train as train_module
+
+    config = write(tmp_path, TINY.format(obs_mode="state").replace("  n_envs: 1",
+                                                                  "  n_envs: 2"))
+    model_path = train_module.train(config, out_dir=tmp_path / "run", seed=1, progress=False,
+                                    vec_env="dummy")
+    record = json.loads((model_path.parent / "training.json").read_text())
+    assert (record["n_envs"], record["vec_env"]) == (2, "DummyVecEnv")
+    assert record["steps"] >= 128
