@@ -12,11 +12,10 @@ same seeded episodes; :func:`load_suite` is the importable form.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
-from uav_land_env.config import SCENARIO_DIR, read_yaml_mapping, scenario_path
+from uav_land_env.config import SCENARIO_DIR, named_yaml_path, read_yaml_mapping, scenario_path
 
 SUITE_DIR = SCENARIO_DIR.parent / "suites"
 SUITE_KEYS = ("description", "scenarios")
@@ -38,21 +37,7 @@ def available_suites() -> list[str]:
 
 def suite_path(suite: str | Path) -> Path:
     """Resolve a suite name or a YAML path, with a clear error if neither exists."""
-    if not isinstance(suite, (str, Path)):
-        raise TypeError(f"suite must be a name or a path, got {suite!r}")
-    candidate = Path(suite)
-    if candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
-        if not candidate.is_file():
-            raise ValueError(f"suite file {str(candidate)!r} does not exist")
-        return candidate
-    path = SUITE_DIR / f"{suite}.yaml"
-    if not path.is_file():
-        names = available_suites()
-        close = difflib.get_close_matches(str(suite), names, n=2)
-        hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
-        raise ValueError(f"unknown suite {str(suite)!r}.{hint} Available: "
-                         f"{', '.join(names)} (or pass a path to a YAML file)")
-    return path
+    return named_yaml_path("suite", suite, SUITE_DIR)
 
 
 def load_suite(suite: str | Path) -> Suite:

@@ -271,20 +271,29 @@ def available_scenarios() -> list[str]:
 
 def scenario_path(scenario: str | Path) -> Path:
     """Resolve a scenario name or a YAML path, with a clear error if neither exists."""
-    if not isinstance(scenario, (str, Path)):
-        raise TypeError(f"scenario must be a name or a path, got {scenario!r}")
-    candidate = Path(scenario)
+    return named_yaml_path("scenario", scenario, SCENARIO_DIR)
+
+
+def named_yaml_path(kind: str, name: str | Path, directory: Path) -> Path:
+    """Resolve ``name`` as ``directory/<name>.yaml`` or, if it looks like one, a YAML path.
+
+    ``kind`` ("scenario", "suite") names the thing in the errors: a path that does not
+    exist, or an unknown name with the close matches and every available name.
+    """
+    if not isinstance(name, (str, Path)):
+        raise TypeError(f"{kind} must be a name or a path, got {name!r}")
+    candidate = Path(name)
     if candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
         if not candidate.is_file():
-            raise ValueError(f"scenario file {str(candidate)!r} does not exist")
+            raise ValueError(f"{kind} file {str(candidate)!r} does not exist")
         return candidate
-    path = SCENARIO_DIR / f"{scenario}.yaml"
+    path = directory / f"{name}.yaml"
     if not path.is_file():
-        names = available_scenarios()
-        close = difflib.get_close_matches(str(scenario), names, n=3)
+        names = sorted(p.stem for p in directory.glob("*.yaml"))
+        close = difflib.get_close_matches(str(name), names, n=3)
         hint = f" Did you mean {', '.join(map(repr, close))}?" if close else ""
         raise ValueError(
-            f"unknown scenario {str(scenario)!r}.{hint} Available: {', '.join(names)} "
+            f"unknown {kind} {str(name)!r}.{hint} Available: {', '.join(names)} "
             "(or pass a path to a YAML file)"
         )
     return path
