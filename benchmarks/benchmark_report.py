@@ -6,7 +6,7 @@ writes each policy's evaluation under ``results/eval/<label>/`` (JSON, CSV, Mark
 the table of all of them as ``results/benchmark.md`` (+ ``.csv``, ``.png``) with
 :func:`baselines.compare.compare`. (policy, scenario) jobs run in parallel processes.
 
-    python benchmarks/benchmark_report.py                 # the committed report (~1 h)
+    python benchmarks/benchmark_report.py                 # the committed report (~20 min)
     python benchmarks/benchmark_report.py --episodes 10 --workers 2 --out /tmp/report
 
 A PPO model that does not exist is an error (pass ``--ppo-state ''`` to leave it out).
