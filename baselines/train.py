@@ -449,15 +449,6 @@ def train(
     return model_path
 
 
-def _initial_vecnormalize(model_path: Path) -> Path | None:
-    beside = model_path.with_name("vecnormalize.pkl")
-    if beside.is_file():
-        return beside
-    checkpoint = model_path.with_name(model_path.name.replace("ppo_", "ppo_vecnormalize_")
-                                      .replace(".zip", ".pkl"))
-    return checkpoint if checkpoint.is_file() else None
-
-
 def _load_initial_weights(model, venv, init_model: str | Path, hp: dict[str, Any]) -> None:
     """Copy a saved model's policy weights (and normalisation statistics) into ``model``."""
     from stable_baselines3 import PPO
@@ -470,7 +461,7 @@ def _load_initial_weights(model, venv, init_model: str | Path, hp: dict[str, Any
                          "action spaces than this configuration's")
     model.policy.load_state_dict(saved.policy.state_dict())
     if hp["normalize"]:
-        stats_path = _initial_vecnormalize(path)
+        stats_path = _vecnormalize_path(path)
         if stats_path is None:
             raise ValueError(f"--init-model {str(path)!r}: no VecNormalize statistics beside "
                              "it (vecnormalize.pkl or ppo_vecnormalize_<n>_steps.pkl)")

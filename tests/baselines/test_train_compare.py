@@ -387,3 +387,43 @@ def test_dummy_vec_env_trains_two_envs_in_process(tmp_path):
     record = json.loads((model_path.parent / "training.json").read_text())
     assert (record["n_envs"], record["vec_env"]) == (2, "DummyVecEnv")
     assert record["steps"] >= 128
+
+
+def test_init_model_continues_from_a_checkpoint(runs, tmp_path, monkeypatch):
+    import pickle
+
+    import torch
+
+    import baselines.train as train_module
+
+    checkpoint = runs["state"][0].parent / "checkpoints" / "ppo_64_steps.zip"
+    with (checkpoint.parent / "ppo_vecnormalize_64_steps.pkl").open("rb") as handle:
+        saved_stats = pickle.load(handle)
+    started = {}
+
+    def learn_nothing(model, *args, **kwargs):  # look at the model as learning starts
+        started["weights"] = {k: v.clone() for k, v in model.policy.state_dict().items()}
+        started["obs_mean"] = model.get_env().obs_rms["drone_position_m"].mean.copy()
+        return model
+
+    from stable_baselines3 import PPO
+
+    monkeypatch.setattr(PPO, "learn", learn_nothing)
+    config = write(tmp_path, TINY.format(obs_mode="state"))
+    train_module.train(config, out_dir=tmp_path / "part2", seed=2, progress=False,
+                       init_model=checkpoint)
+    monkeypatch.undo()
+    expected = PPO.load(str(checkpoint), device="cpu").policy.state_dict()
+    assert all(torch.equal(started["weights"][k], v) for k, v in expected.items())
+    assert np.array_equal(started["obs_mean"], saved_stats.obs_rms["drone_position_m"].mean)
+    record = json.loads((tmp_path / "part2" / "training.json").read_text())
+    assert record["init_model"] == str(checkpoint)
+
+
+def test_init_model_with_other_spaces_is_an_error(runs, tmp_path):
+    import baselines.train as train_module
+
+    config = write(tmp_path, TINY.format(obs_mode="sensors"))
+    with pytest.raises(ValueError, match="other observation or action spaces"):
+        train_module.train(config, out_dir=tmp_path / "x", progress=False,
+                           init_model=runs["state"][0])
