@@ -6,6 +6,7 @@ import json
 import os
 import platform
 import subprocess
+import time
 from pathlib import Path
 from typing import Any
 
@@ -50,3 +51,30 @@ def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines) + "\n"
+
+
+def _evaluation_job(policy: str, scenario: str, episodes: int, tag_source: str):
+    from baselines.evaluate import evaluate
+
+    start = time.perf_counter()
+    records = evaluate(policy, scenario, episodes, 0, tag_source=tag_source, progress=False)
+    return policy, scenario, records, time.perf_counter() - start
+
+
+def evaluate_in_parallel(
+    jobs: list[tuple[str, str, int]], workers: int, tag_source: str = "geometric",
+) -> dict[tuple[str, str], tuple[list, float]]:
+    """Run the protocol's ``(policy, scenario, episodes)`` jobs in ``workers`` processes;
+    ``{(policy, scenario): (records, seconds)}``, with one progress bar over the jobs."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    results = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_evaluation_job, policy, scenario, episodes, tag_source)
+                   for policy, scenario, episodes in jobs]
+        for future in tqdm(as_completed(futures), total=len(futures), desc="policy x scenario"):
+            policy, scenario, records, seconds = future.result()
+            results[(policy, scenario)] = (records, seconds)
+    return results

@@ -20,29 +20,20 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-
-from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from baselines.arguments import positive_int  # noqa: E402
 from baselines.compare import compare  # noqa: E402
-from baselines.evaluate import evaluate, summarize, write_evaluation  # noqa: E402
+from baselines.evaluate import summarize, write_evaluation  # noqa: E402
 from baselines.suites import load_suite  # noqa: E402
-from benchmarks._common import machine_facts  # noqa: E402
+from benchmarks._common import evaluate_in_parallel, machine_facts  # noqa: E402
 
 DEFAULT_PPO_STATE = "results/models/ppo_state/model.zip"
 DEFAULT_PPO_SENSORS = "results/models/ppo_sensors/model.zip"
 LABELS = ("reference", "ppo_state", "ppo_sensors", "random")
-
-
-def _job(policy: str, scenario: str, episodes: int, tag_source: str):
-    start = time.perf_counter()
-    records = evaluate(policy, scenario, episodes, 0, tag_source=tag_source, progress=False)
-    return policy, scenario, records, time.perf_counter() - start
 
 
 def _policies(args: argparse.Namespace) -> list[tuple[str, str, int]]:
@@ -98,13 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     wall: dict[str, float] = {label: 0.0 for label, _, _ in rows}
     label_of = {spec: label for label, spec, _ in rows}
     start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = [pool.submit(_job, spec, scenario, episodes, args.tag_source)
-                   for _, spec, scenario, episodes in jobs]
-        for future in tqdm(as_completed(futures), total=len(futures), desc="policy x scenario"):
-            spec, scenario, records, seconds = future.result()
-            results[(label_of[spec], scenario)] = records
-            wall[label_of[spec]] += seconds
+    done = evaluate_in_parallel([(spec, scenario, n) for _, spec, scenario, n in jobs],
+                                args.workers, args.tag_source)
+    for (spec, scenario), (records, seconds) in done.items():
+        results[(label_of[spec], scenario)] = records
+        wall[label_of[spec]] += seconds
     elapsed = time.perf_counter() - start
     json_paths = []
     for label, spec, episodes in rows:

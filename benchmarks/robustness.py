@@ -13,29 +13,27 @@ to a low battery), and the failures by category. Goal: in every fault scenario a
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-
-from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from baselines.arguments import positive_int  # noqa: E402
-from baselines.evaluate import evaluate, summarize  # noqa: E402
-from benchmarks._common import machine_facts, markdown_table, write_results  # noqa: E402
+from baselines.evaluate import summarize  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    evaluate_in_parallel,
+    machine_facts,
+    markdown_table,
+    write_results,
+)
 
 FAULT_SCENARIOS = ("windy", "gps_degraded", "tag_occlusion", "link_loss", "low_battery",
                    "randomized")
 SAFE_GOAL = 0.95
-
-
-def _job(policy: str, scenario: str, episodes: int) -> tuple[str, str, list, float]:
-    start = time.perf_counter()
-    records = evaluate(policy, scenario, episodes, 0, progress=False)
-    return policy, scenario, records, time.perf_counter() - start
+DEFAULT_OUT = ROOT / "results" / "robustness.md"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,21 +46,20 @@ def main(argv: list[str] | None = None) -> int:
                         help="episodes per scenario (default: 100)")
     parser.add_argument("--workers", type=positive_int, default=2,
                         help="parallel evaluation processes (default: 2)")
-    parser.add_argument("--out", default=str(ROOT / "results" / "robustness.md"),
-                        help="Markdown report (default: results/robustness.md)")
+    parser.add_argument("--out", default=str(DEFAULT_OUT),
+                        help="Markdown report (default: results/robustness.md, with the JSON "
+                        "in results/benchmarks/; elsewhere the JSON goes beside it)")
     args = parser.parse_args(argv)
     policies = args.policy or ["reference"]
     scenarios = args.scenario or list(FAULT_SCENARIOS)
     results: dict[tuple[str, str], list] = {}
     start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = [pool.submit(_job, p, s, args.episodes) for p in policies for s in scenarios]
-        for future in tqdm(as_completed(futures), total=len(futures), desc="policy x scenario"):
-            try:
-                policy, scenario, records, _ = future.result()
-            except (ValueError, TypeError) as error:
-                parser.error(str(error))
-            results[(policy, scenario)] = records
+    try:
+        done = evaluate_in_parallel([(p, s, args.episodes) for p in policies for s in scenarios],
+                                    args.workers)
+    except (ValueError, TypeError) as error:
+        parser.error(str(error))
+    results = {key: records for key, (records, _) in done.items()}
     elapsed = time.perf_counter() - start
     rows, summaries = [], []
     for policy in policies:
@@ -95,8 +92,12 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(report)
-    write_results("robustness", {"command": command.strip(), "machine": facts,
-                                 "wall_time_s": elapsed, "summaries": summaries}, report)
+    payload = {"command": command.strip(), "machine": facts, "wall_time_s": elapsed,
+               "summaries": summaries}
+    if out.resolve() == DEFAULT_OUT.resolve():
+        write_results("robustness", payload, report)
+    else:  # a trial run must not overwrite the committed results
+        out.with_suffix(".json").write_text(json.dumps(payload, indent=2) + "\n")
     print(report)
     print(f"wrote {out}")
     return 0
