@@ -56,7 +56,9 @@ class MovingPadLandingEnv(gym.Env):
     other); NaN/inf or a wrong shape raise ``ValueError``, strings, bools, complex numbers
     or other objects ``TypeError``. The autopilot arms and enters OFFBOARD once setpoints
     have streamed for ``autopilot.offboard_entry_s`` (0.5 s); until then the drone sits
-    disarmed.
+    disarmed. As in PX4, horizontal and yaw setpoints are ignored on the ground until the
+    drone has climbed ``autopilot.takeoff_clearance_m`` (0.3 m): take off by commanding
+    ``vz > 0``.
 
     ## Observation Space
     A ``Dict`` of float32 ``Box`` entries; ``obs_mode="sensors"`` (default) has only what

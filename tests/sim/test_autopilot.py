@@ -105,6 +105,29 @@ def test_offboard_entry_needs_a_streamed_setpoint(sim):
     assert sim.drone_position_m[2] > 1.2  # it took off
 
 
+def test_horizontal_setpoints_wait_for_takeoff(sim):
+    # PX4 applies no horizontal or yaw correction before the vehicle is clear of the
+    # ground: a full sideways command at arming must neither tilt nor slide it.
+    sim.reset_drone((0.0, 0.0, 0.202), 0.0, (0.0, 0.0, 0.0), airborne=False)
+    ap = sim.autopilot
+    fly(sim, ap.config.offboard_entry_s + 0.5, velocity=(12.0, 0.0, 0.0), yaw_rate=1.0)
+    assert ap.mode == FlightMode.OFFBOARD and ap.armed
+    assert sim.tilt_rad() < math.radians(2.0)
+    assert np.hypot(*sim.drone_position_m[:2]) < 0.02
+    assert abs(yaw_from_quat(sim.drone_quaternion_xyzw)) < 0.02
+    # Climbing with the same sideways command: level until clear, then it goes sideways.
+    positions, velocities = fly(sim, 3.0, velocity=(3.0, 0.0, 1.0))
+    low = positions[:, 2] < 0.202 + ap.config.takeoff_clearance_m - 0.05
+    assert low.any() and np.abs(positions[low, 0]).max() < 0.05
+    assert velocities[-1][0] == pytest.approx(3.0, abs=0.3)
+    assert sim.tilt_rad() < math.radians(45.0)
+
+
+def test_takeoff_clearance_is_validated():
+    with pytest.raises(ValueError, match="takeoff_clearance_m"):
+        AutopilotConfig(takeoff_clearance_m=-1.0)
+
+
 def test_link_loss_falls_back_to_hold_and_resumes(sim):
     sim.reset_drone((0.0, 0.0, 5.0), 0.0, (0.0, 0.0, 0.0), airborne=True)
     ap = sim.autopilot

@@ -15,7 +15,11 @@ Modes follow PX4's commander: ``DISARMED`` -> ``OFFBOARD`` once offboard setpoin
 streamed for ``offboard_entry_s`` (the offboard manager then arms and switches, as the
 PX4 ROS 2 examples do); a stream that stops for ``offboard_loss_timeout_s`` triggers the
 offboard-loss failsafe (``HOLD`` by default, like ``COM_OBL_RC_ACT``); a stream that comes
-back re-enters ``OFFBOARD`` after the same entry time. ``LAND`` descends at
+back re-enters ``OFFBOARD`` after the same entry time. Like PX4's takeoff state machine
+(``mc_pos_control``: "we are not flying yet and need to avoid any corrections"), a vehicle
+armed on the ground ignores horizontal and yaw setpoints until it has climbed
+``takeoff_clearance_m``: thrust stays vertical and the horizontal integrators stay at zero,
+so a horizontal command on the ground cannot tip it over its legs. ``LAND`` descends at
 ``land_speed_mps`` and disarms when the land detector fires; ``RTL`` climbs to
 ``rtl_altitude_m``, flies home and lands. Low battery triggers ``RTL`` then ``LAND``.
 
@@ -92,6 +96,9 @@ class AutopilotConfig:
     offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
     offboard_loss_action: str = "hold"  # COM_OBL_RC_ACT: hold, land or rtl
     land_speed_mps: float = 0.7  # MPC_LAND_SPEED
+    # Height above the arming point after which a ground start is flying (PX4 declares
+    # flight when the land detector clears ground contact, a few tens of cm up).
+    takeoff_clearance_m: float = 0.3
     land_detect_time_s: float = 1.0
     rtl_altitude_m: float = 10.0
     rtl_speed_mps: float = 5.0
@@ -116,6 +123,7 @@ class AutopilotConfig:
             check_range(f"autopilot.{name}", getattr(self, name), 0.0, 31.5, low_inclusive=False)
         check_range("autopilot.land_speed_mps", self.land_speed_mps, 0.0, 10.0,
                     low_inclusive=False)
+        check_range("autopilot.takeoff_clearance_m", self.takeoff_clearance_m, 0.0, 5.0)
         check_range("autopilot.rtl_speed_mps", self.rtl_speed_mps, 0.0, 30.0, low_inclusive=False)
         for name in ("offboard_loss_timeout_s", "land_detect_time_s"):
             check_range(f"autopilot.{name}", getattr(self, name), 0.0, 1000.0,
@@ -200,6 +208,9 @@ class Autopilot:
         self.collective_thrust_n = 0.0
         self.failsafe_reason = ""
         self._auto_arm_allowed = True
+        # Ground start: no horizontal or yaw control until clear of the ground.
+        self._on_ground = not self.armed
+        self._takeoff_down_m: float | None = None
 
     # ------------------------------------------------------------------ offboard link
     def receive_setpoint(
@@ -258,6 +269,8 @@ class Autopilot:
         self.armed = False
         # Like PX4's auto-disarm after landing: no silent re-arm by the offboard stream.
         self._auto_arm_allowed = False
+        self._on_ground = True
+        self._takeoff_down_m = None
         self._vel_int = [0.0, 0.0, 0.0]
         self._rate_int = [0.0, 0.0, 0.0]
 
@@ -307,8 +320,23 @@ class Autopilot:
         # ---- velocity PID -> acceleration setpoint (NED)
         en, ee, ed = vsn - vn, vse - ve, vsd - vd
         vi = self._vel_int
-        an = cfg.velocity_p_xy * en + vi[0]
-        ae = cfg.velocity_p_xy * ee + vi[1]
+        on_ground = self._on_ground
+        if on_ground:
+            if self._takeoff_down_m is None:
+                self._takeoff_down_m = pd
+            if self._takeoff_down_m - pd >= cfg.takeoff_clearance_m:
+                on_ground = self._on_ground = False
+        if on_ground:
+            # PX4 before takeoff: no horizontal correction (a tilt on the legs would tip
+            # the vehicle over) and no yaw; only the vertical loop runs.
+            en = ee = 0.0
+            vi[0] = vi[1] = 0.0
+            an = ae = 0.0
+            yaw_rate_sp = 0.0
+            self._yaw_sp_ned = yaw
+        else:
+            an = cfg.velocity_p_xy * en + vi[0]
+            ae = cfg.velocity_p_xy * ee + vi[1]
         ad = cfg.velocity_p_z * ed + vi[2]
 
         # ---- acceleration -> thrust direction with tilt limit (PX4 _accelerationControl)
