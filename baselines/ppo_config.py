@@ -34,6 +34,7 @@ TOP_LEVEL_KEYS = (
     "n_timesteps", "policy", "n_envs", "vec_env", "normalize", "policy_kwargs", *PPO_KEYS,
     "env_kwargs",
     "curriculum", "eval_freq", "n_eval_episodes", "eval_scenario", "checkpoint_freq",
+    "init_log_std",
 )
 ENV_KWARGS_KEYS = ("obs_mode", "scenario", "tag_source", "action_scale", "overrides",
                    "max_episode_steps")
@@ -324,6 +325,11 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
     hp["n_eval_episodes"] = _int(f"{where}.n_eval_episodes", raw.get("n_eval_episodes", 10), 1)
     hp["checkpoint_freq"] = _int(f"{where}.checkpoint_freq", raw.get("checkpoint_freq", 500_000),
                                  0)
+    # With --init-model: the loaded policy's action log-std is reset to this (a converged
+    # model's std is too small to explore a changed task); ignored without --init-model.
+    if raw.get("init_log_std") is not None:
+        hp["init_log_std"] = _float(f"{where}.init_log_std", raw["init_log_std"], -10.0, 2.0,
+                                    True)
     if raw.get("eval_scenario") is not None:
         _check_scenario(f"{where}.eval_scenario", raw["eval_scenario"], env_kwargs["overrides"])
         hp["eval_scenario"] = raw["eval_scenario"]

@@ -460,6 +460,11 @@ def _load_initial_weights(model, venv, init_model: str | Path, hp: dict[str, Any
         raise ValueError(f"--init-model {str(path)!r} was trained with other observation or "
                          "action spaces than this configuration's")
     model.policy.load_state_dict(saved.policy.state_dict())
+    if hp.get("init_log_std") is not None and hasattr(model.policy, "log_std"):
+        import torch
+
+        with torch.no_grad():
+            model.policy.log_std.fill_(hp["init_log_std"])
     if hp["normalize"]:
         stats_path = _vecnormalize_path(path)
         if stats_path is None:

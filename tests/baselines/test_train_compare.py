@@ -420,6 +420,37 @@ def test_init_model_continues_from_a_checkpoint(runs, tmp_path, monkeypatch):
     assert record["init_model"] == str(checkpoint)
 
 
+def test_init_log_std_resets_the_loaded_action_std(runs, tmp_path, monkeypatch):
+    from stable_baselines3 import PPO
+
+    import baselines.train as train_module
+
+    started = {}
+
+    def learn_nothing(model, *args, **kwargs):
+        started["log_std"] = model.policy.log_std.detach().clone()
+        started["mean_net"] = model.policy.action_net.weight.detach().clone()
+        return model
+
+    monkeypatch.setattr(PPO, "learn", learn_nothing)
+    config = write(tmp_path, TINY.format(obs_mode="state") + "  init_log_std: -1.25\n")
+    train_module.train(config, out_dir=tmp_path / "part2", seed=2, progress=False,
+                       init_model=runs["state"][0])
+    monkeypatch.undo()
+    saved = PPO.load(str(runs["state"][0]), device="cpu").policy
+    assert np.allclose(started["log_std"].numpy(), -1.25)
+    assert not np.allclose(saved.log_std.detach().numpy(), -1.25)
+    assert np.array_equal(started["mean_net"].numpy(), saved.action_net.weight.detach().numpy())
+
+
+def test_init_log_std_out_of_range_names_the_key(tmp_path):
+    from baselines.ppo_config import load_hyperparameters
+
+    config = write(tmp_path, TINY.format(obs_mode="state") + "  init_log_std: 5.0\n")
+    with pytest.raises(ValueError, match="init_log_std"):
+        load_hyperparameters(config)
+
+
 def test_init_model_with_other_spaces_is_an_error(runs, tmp_path):
     import baselines.train as train_module
 
