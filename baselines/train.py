@@ -103,11 +103,14 @@ def make_vec_env(
     ``scenario``, ``tag_source``, ``action_scale``, ``overrides``) plus ``max_episode_steps``.
     """
     try:
-        from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+        from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
+
+        from baselines.lean_vec_env import LeanDummyVecEnv
     except ImportError as error:  # pragma: no cover - depends on the extra
         raise ImportError(RL_EXTRA_HINT) from error
     factories = [partial(_make_env, dict(env_kwargs)) for _ in range(n_envs)]
-    venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else DummyVecEnv(factories)
+    # LeanDummyVecEnv: SB3's DummyVecEnv without its deep copies (same results).
+    venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else LeanDummyVecEnv(factories)
     if monitor_file is not None:
         Path(monitor_file).parent.mkdir(parents=True, exist_ok=True)
     venv = VecMonitor(venv, str(monitor_file) if monitor_file else None,
@@ -128,7 +131,8 @@ def _eval_env_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
 
 
 def _normalized(venv, hp: dict[str, Any], training: bool):
-    from stable_baselines3.common.vec_env import VecNormalize
+    # SB3's VecNormalize with batched statistics updates; saves as a plain VecNormalize.
+    from baselines.lean_vec_env import LeanVecNormalize as VecNormalize
 
     if not hp["normalize"]:
         return venv

@@ -66,3 +66,40 @@ def test_a_touchdown_attempt_pays_more_than_hovering_to_the_time_limit():
                   for k in ("reward_progress", "reward_tracking", "reward_time")) * steps
     assert descend - config.crash_penalty > hover
     assert config.abort_penalty < min(config.crash_penalty, config.off_pad_penalty)
+
+
+def _distance_with(overrides, drone_xyz):
+    import gymnasium as gym
+
+    import uav_land_env  # noqa: F401
+
+    env = gym.make("MovingPadLanding-v0", scenario="airborne_random", obs_mode="state",
+                   overrides={"rover.speed_mps": 0.0, "rover.start_position_jitter_m": 0.0,
+                              **overrides})
+    env.reset(seed=0)
+    inner = env.unwrapped
+    sim = inner._sim
+    pad, _ = sim.pad_pose()
+    leg = inner.config.airframe.leg_length_m
+    sim.reset_drone((pad[0] + drone_xyz[0], pad[1] + drone_xyz[1], pad[2] + leg + drone_xyz[2]),
+                    0.0, (0.0, 0.0, 0.0), airborne=True)
+    distance = inner._distance_to_landing_point()
+    env.close()
+    return distance
+
+
+def test_approach_cone_adds_the_height_missing_below_it():
+    # Feet 3 m east of the pad and 0.5 m above it: plain distance hypot(3, 0.5).
+    plain = _distance_with({}, (3.0, 0.0, 0.5))
+    assert plain == pytest.approx(np.hypot(3.0, 0.5), abs=1e-6)
+    # A slope-1 cone capped at 2 m wants 2 m there: 1.5 m missing.
+    cone = {"reward.approach_cone_slope": 1.0, "reward.approach_cone_cap_m": 2.0}
+    assert _distance_with(cone, (3.0, 0.0, 0.5)) == pytest.approx(plain + 1.5, abs=1e-6)
+    # Above the cone, or over the pad's centre, nothing is added.
+    assert _distance_with(cone, (1.0, 0.0, 1.5)) == pytest.approx(np.hypot(1.0, 1.5), abs=1e-6)
+    assert _distance_with(cone, (0.0, 0.0, 0.5)) == pytest.approx(0.5, abs=1e-6)
+
+
+def test_approach_cone_settings_are_validated():
+    with pytest.raises(ValueError, match="approach_cone_slope"):
+        RewardConfig(approach_cone_slope=-1.0)

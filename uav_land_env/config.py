@@ -187,6 +187,11 @@ class RewardConfig:
         abort_penalty: on ``aborted`` (returned home and landed there): small, so that a
             safe abort is worth more than a crash or an off-pad landing but never more
             than a landing.
+        approach_cone_slope: 0 (default) or the slope of an approach cone over the pad:
+            the progress term's distance then adds the height the feet are below
+            ``min(slope * horizontal error, approach_cone_cap_m)`` above the pad, so the
+            shortest way "closer" is over the rover's side, not into it.
+        approach_cone_cap_m: height of the cone's top (its flat part far from the pad).
     """
 
     # Tuned for learning (configs/ppo/*.yaml pin the same values): progress x5 so that
@@ -204,10 +209,14 @@ class RewardConfig:
     crash_penalty: float = 10.0
     off_pad_penalty: float = 10.0
     abort_penalty: float = 5.0
+    approach_cone_slope: float = 0.0
+    approach_cone_cap_m: float = 2.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             check_range(f"reward.{f.name}", getattr(self, f.name), 0.0, 1e6)
+        check_range("reward.approach_cone_slope", self.approach_cone_slope, 0.0, 100.0)
+        check_range("reward.approach_cone_cap_m", self.approach_cone_cap_m, 0.0, 100.0)
         check_range("reward.accuracy_scale_m", self.accuracy_scale_m, 1e-4, 10.0)
         check_range("reward.tracking_descent_rate_mps", self.tracking_descent_rate_mps,
                     0.01, 10.0)

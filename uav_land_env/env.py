@@ -57,7 +57,7 @@ class MovingPadLandingEnv(gym.Env):
     or other objects ``TypeError``. The autopilot arms and enters OFFBOARD once setpoints
     have streamed for ``autopilot.offboard_entry_s`` (0.5 s); until then the drone sits
     disarmed. As in PX4, horizontal and yaw setpoints are ignored on the ground until the
-    drone has climbed ``autopilot.takeoff_clearance_m`` (0.3 m): take off by commanding
+    drone has climbed ``autopilot.takeoff_clearance_m`` (0.15 m): take off by commanding
     ``vz > 0``.
 
     ## Observation Space
@@ -500,8 +500,15 @@ class MovingPadLandingEnv(gym.Env):
         pad_origin, _ = sim.pad_pose()
         x, y, z = sim.drone_position_m
         feet_z = z - self.config.airframe.leg_length_m
-        return math.sqrt((x - pad_origin[0]) ** 2 + (y - pad_origin[1]) ** 2
-                         + (feet_z - pad_origin[2]) ** 2)
+        horizontal_sq = (x - pad_origin[0]) ** 2 + (y - pad_origin[1]) ** 2
+        distance = math.sqrt(horizontal_sq + (feet_z - pad_origin[2]) ** 2)
+        reward = self.config.reward
+        if reward.approach_cone_slope > 0.0:
+            # Below the approach cone, the height missing counts as distance still to go.
+            cone_m = min(reward.approach_cone_slope * math.sqrt(horizontal_sq),
+                         reward.approach_cone_cap_m)
+            distance += max(0.0, cone_m - (feet_z - pad_origin[2]))
+        return distance
 
     def _check_outcome(self) -> tuple[str | None, float | None]:
         sim = self._sim

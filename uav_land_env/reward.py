@@ -4,7 +4,10 @@
 term                   value per step
 =====================  ==========================================================================
 ``reward_progress``    ``progress_weight * (d_prev - d)``, d = distance from the feet to the
-                       landing point (potential-based: it cannot be farmed by hovering)
+                       landing point (potential-based: it cannot be farmed by hovering);
+                       with ``approach_cone_slope`` s > 0, plus the height the feet are
+                       below ``min(s * e, approach_cone_cap_m)`` above the pad (e: the
+                       horizontal error), so that approaching means coming in from above
 ``reward_tracking``    ``tracking_weight * max(0, 1 - e / e_max) * min(1, max(0, w) / w_ref)``
                        while the tag is in view: e = horizontal error to the landing point,
                        e_max = max(0.2, 0.4 h) the reference funnel's allowed error at height

@@ -1,9 +1,10 @@
 # PPO on state observations, part 3 of 3: from part 2's model (ppo_state_ground.yaml,
 # results/models/ppo_state before this part) to ground starts with the PX4-like takeoff
-# (the autopilot ignores horizontal setpoints until 0.3 m up). Train:
+# (the autopilot ignores horizontal setpoints until 0.15 m up) and an approach cone. Train:
 #   uav-land train --config configs/ppo/ppo_state_takeoff.yaml \
 #     --init-model results/models/ppo_state_part2/model.zip --out runs/ppo_state_takeoff
-# Everything but the budget, the exploration reset and the curriculum is part 1's.
+# Everything but the budget, the exploration reset, the approach cone and the curriculum
+# is part 1's.
 MovingPadLanding-v0:
   # Part 3 of the PPO-state recipe: 1 M more steps from part 2's model (3 M in all).
   n_timesteps: !!float 1e6
@@ -64,7 +65,10 @@ MovingPadLanding-v0:
     # 150 k-step trials from just above a stopped pad: 0 % -> 50 % success.
     overrides: {reward.progress_weight: 5.0, reward.smoothness_weight: 0.005,
                 reward.tracking_weight: 0.1, reward.crash_penalty: 10.0,
-                reward.off_pad_penalty: 10.0, reward.time_penalty: 0.02}
+                reward.off_pad_penalty: 10.0, reward.time_penalty: 0.02,
+                # Part 2 flew at the pad below 1 m and into the rover's side: with a
+                # 45-degree cone capped at 2 m, "closer" means over the roof first.
+                reward.approach_cone_slope: 1.0, reward.approach_cone_cap_m: 2.0}
     # 30 s per episode for the airborne stages: the reference lands in ~20 s from the
     # ground, 5-10 s from the air; hovering beyond that teaches nothing.
     max_episode_steps: 600

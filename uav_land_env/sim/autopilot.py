@@ -96,9 +96,11 @@ class AutopilotConfig:
     offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
     offboard_loss_action: str = "hold"  # COM_OBL_RC_ACT: hold, land or rtl
     land_speed_mps: float = 0.7  # MPC_LAND_SPEED
-    # Height above the arming point after which a ground start is flying (PX4 declares
-    # flight when the land detector clears ground contact, a few tens of cm up).
-    takeoff_clearance_m: float = 0.3
+    # Estimated height above the arming point after which a ground start is flying (PX4
+    # declares flight once the land detector clears ground contact). Small: the feet are
+    # clear at once, and the estimator's vertical drift must not hold a hovering drone
+    # in the take-off state.
+    takeoff_clearance_m: float = 0.15
     land_detect_time_s: float = 1.0
     rtl_altitude_m: float = 10.0
     rtl_speed_mps: float = 5.0
@@ -471,26 +473,34 @@ class Autopilot:
     def _mix(
         self, thrust_n: float, tx: float, ty: float, tz: float
     ) -> tuple[float, float, float, float]:
+        # Unrolled over the four motors (this runs 240 times per simulated second); the
+        # arithmetic is the loop's, term for term.
         t_min, t_max = self._min_motor_n, self._max_motor_n
         at, ar, ap, ay = self._alloc_thrust, self._alloc_roll, self._alloc_pitch, self._alloc_yaw
-        rp = [ar[i] * tx + ap[i] * ty for i in range(4)]
-        lo, hi = min(rp), max(rp)
+        rp0 = ar[0] * tx + ap[0] * ty
+        rp1 = ar[1] * tx + ap[1] * ty
+        rp2 = ar[2] * tx + ap[2] * ty
+        rp3 = ar[3] * tx + ap[3] * ty
+        lo = min(rp0, rp1, rp2, rp3)
+        hi = max(rp0, rp1, rp2, rp3)
         span = t_max - t_min
         if hi - lo > span:
             # Not even roll/pitch fit: scale them down and centre them in the range.
             k = span / (hi - lo)
-            rp = [v * k for v in rp]
-            lo, hi = lo * k, hi * k
-        base = [at[i] * thrust_n for i in range(4)]
+            rp0, rp1, rp2, rp3 = rp0 * k, rp1 * k, rp2 * k, rp3 * k
         # Attitude before collective thrust: shift thrust so roll/pitch fit.
+        s0 = at[0] * thrust_n + rp0
+        s1 = at[1] * thrust_n + rp1
+        s2 = at[2] * thrust_n + rp2
+        s3 = at[3] * thrust_n + rp3
+        top = max(s0, s1, s2, s3)
+        bottom = min(s0, s1, s2, s3)
         shift = 0.0
-        top = max(base[i] + rp[i] for i in range(4))
-        bottom = min(base[i] + rp[i] for i in range(4))
         if top > t_max:
             shift = t_max - top
         elif bottom < t_min:
             shift = t_min - bottom
-        out = [base[i] + rp[i] + shift for i in range(4)]
+        out = (s0 + shift, s1 + shift, s2 + shift, s3 + shift)
         # Yaw gets the headroom that is left.
         k = 1.0
         for i in range(4):
