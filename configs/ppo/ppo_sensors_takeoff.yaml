@@ -8,9 +8,10 @@
 MovingPadLanding-v0:
   # Part 3 of the PPO-sensors recipe: 1 M more steps from part 2's model (3 M in all).
   n_timesteps: !!float 1e6
-  # Part 2's policy had shrunk its action std to 0.04 (log -3.3): too little to find the
-  # climb a ground start now needs. Back to part 1's initial 0.1.
-  init_log_std: -2.3
+  # Part 2's policy had shrunk its action std to 0.04 (log -3.2): too little to find the
+  # climb a ground start now needs. 0.135 (vz +- 0.4 m/s): its mean vz on the ground is
+  # -0.45 m/s.
+  init_log_std: -2.0
   # 2 envs on 2 cores: in-process envs beat worker processes (no pipes).
   vec_env: dummy
   policy: MultiInputPolicy  # the observation is a Dict of float32 Boxes
@@ -79,11 +80,19 @@ MovingPadLanding-v0:
     max_episode_steps: 600
   # Curriculum of part 3: ground starts at home against the straight drive, widened
   # around the reference scenario (seed_straight: 0.5 m/s, start (5, 5) m +- 0.5 m, heading
-  # 0 +- 0.2 rad) to 0.25-1.25 m/s, a 3 m start disc and any heading, so the policy learns
-  # the take-off, the chase and the touchdown rather than one path. 40 s per episode:
-  # the reference lands in ~18 s from the ground.
+  # 0 +- 0.2 rad) to 0.25-1.25 m/s, a 3 m start disc and any heading. Part 2's policy
+  # sat on the ground (vz < 0 there: 0 take-offs in 250 k steps of ground starts), so a
+  # bridging stage first starts it at rest 1-1.5 m up (the lowest airborne start), up to 10 m from the pad, where
+  # the approach cone pays for climbing. 40 s per episode.
   curriculum:
     - start_timesteps: 0
+      scenario: seed_straight
+      overrides: {task.start: airborne, task.airborne_height_m: [1.0, 1.5],
+                  task.airborne_offset_m: 10.0, task.airborne_match_rover_velocity: false,
+                  rover.speed_mps: 0.75, rover.speed_jitter_mps: 0.5,
+                  rover.start_position_jitter_m: 3.0, rover.start_yaw_jitter_rad: 3.14159}
+      max_episode_steps: 800
+    - start_timesteps: 250000
       scenario: seed_straight
       overrides: {rover.speed_mps: 0.75, rover.speed_jitter_mps: 0.5,
                   rover.start_position_jitter_m: 3.0, rover.start_yaw_jitter_rad: 3.14159}
