@@ -82,8 +82,8 @@ MovingPadLanding-v0:
   # around the reference scenario (seed_straight: 0.5 m/s, start (5, 5) m +- 0.5 m, heading
   # 0 +- 0.2 rad) to 0.25-1.25 m/s, a 3 m start disc and any heading. Part 2's policy
   # sat on the ground (vz < 0 there: 0 take-offs in 250 k steps of ground starts), so a
-  # bridging stage first starts it at rest 1-1.5 m up (the lowest airborne start), up to 10 m from the pad, where
-  # the approach cone pays for climbing. 40 s per episode.
+  # bridging stage first starts it at rest 1-1.5 m up (the lowest airborne start), up
+  # to 10 m from the pad, where the approach cone pays for climbing. 40 s per episode.
   curriculum:
     - start_timesteps: 0
       scenario: seed_straight
