@@ -1,4 +1,4 @@
-# PPO on sensor observations, part 3 of 3: from part 2's model (ppo_sensors_ground.yaml,
+# PPO on sensor observations, part 3 of 4: from part 2's model (ppo_sensors_ground.yaml,
 # results/models/ppo_sensors_part2) to ground starts with the PX4-like takeoff
 # (the autopilot ignores horizontal setpoints until 0.15 m up) and an approach cone. Train:
 #   uav-land train --config configs/ppo/ppo_sensors_takeoff.yaml \
