@@ -71,8 +71,9 @@ class MovingPadLandingEnv(gym.Env):
 
     ## Rewards
     Dense, the sum of named terms reported in ``info`` as ``reward_*``: progress toward
-    the landing point (potential-based), staying above the pad inside the reference
-    funnel with the tag in view, command smoothness, a small time penalty, a success
+    the landing point (potential-based; optionally through an approach cone over the pad,
+    ``reward.approach_cone_slope``), descending inside the reference funnel with the tag
+    in view, command smoothness, a small time penalty, a success
     bonus that grows with touchdown accuracy, and a crash penalty. Formulas in
     :mod:`uav_land_env.reward`; weights in ``config.reward``.
 
