@@ -311,3 +311,39 @@ def test_same_seed_same_episode_in_another_process():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             check=True, cwd=Path(__file__).resolve().parent.parent)
     assert result.stdout.strip().splitlines()[-1] == _episode_digest(11)
+
+
+def test_privileged_observation_is_the_state_observation_in_lockstep():
+    state = gym.make("MovingPadLanding-v0", scenario="seed_straight", obs_mode="state")
+    sensors = gym.make("MovingPadLanding-v0", scenario="seed_straight", obs_mode="sensors")
+    with pytest.raises(RuntimeError, match="reset"):
+        sensors.unwrapped.privileged_observation()
+    obs_state, _ = state.reset(seed=4)
+    sensors.reset(seed=4)
+    assert all(np.array_equal(obs_state[k], v)
+               for k, v in sensors.unwrapped.privileged_observation().items())
+    action = np.array([0.5, 0.2, 1.0, 0.1], dtype=np.float32)
+    for _ in range(40):
+        obs_state, *_ = state.step(action)
+        sensors.step(action)
+    privileged = sensors.unwrapped.privileged_observation()
+    assert privileged.keys() == obs_state.keys()
+    assert all(np.array_equal(obs_state[k], privileged[k]) for k in obs_state)
+    state.close()
+    sensors.close()
+
+
+def test_reading_the_privileged_observation_changes_nothing():
+    def run(read: bool):
+        env = gym.make("MovingPadLanding-v0", scenario="seed_straight", obs_mode="sensors")
+        env.reset(seed=2)
+        out = []
+        for _ in range(30):
+            if read:
+                env.unwrapped.privileged_observation()
+            obs, *_ = env.step(np.array([1.0, 0.0, 1.0, 0.0], dtype=np.float32))
+            out.append(np.concatenate([np.ravel(v) for v in obs.values()]))
+        env.close()
+        return np.array(out)
+
+    assert np.array_equal(run(False), run(True))

@@ -190,6 +190,8 @@ class MovingPadLandingEnv(gym.Env):
             self.config.camera, self.config.bundle, self.config.tag_model
         )
         self._packer = ObservationPacker("sensors" if obs_mode == "rgb" else obs_mode)
+        self._state_packer = (self._packer if obs_mode == "state"
+                              else ObservationPacker("state"))
         self.observation_space = self._packer.space
         self._camera: CameraSensor | None = None
         if tag_source == "render" or obs_mode == "rgb":
@@ -213,6 +215,7 @@ class MovingPadLandingEnv(gym.Env):
         self._steps = 0
         self._outcome: str | None = None
         self._closed = False
+        self._has_reset = False
         self._faults = None  # a FaultInjector while the episode has faults configured
         self._episode_index = 0  # episodes since the last seeded reset (faults' stream)
 
@@ -263,6 +266,7 @@ class MovingPadLandingEnv(gym.Env):
             self._previous_action[:2] = velocity[:2]
         self._steps = 0
         self._outcome = None
+        self._has_reset = True
         self._action_clipped_total = 0
         self._airborne_seen = airborne
         # The episode's (possibly randomised) truth: the cover is drawn with the true camera.
@@ -466,21 +470,7 @@ class MovingPadLandingEnv(gym.Env):
             "battery_soc": (sim.battery.soc,),
         }
         if self.obs_mode == "state":
-            rover_v = sim.rover.velocity_mps
-            values = {
-                "drone_position_m": position,
-                "drone_velocity_mps": velocity,
-                "drone_quaternion_xyzw": quat_normalize(sim.drone_quaternion_xyzw),
-                "drone_angular_velocity_radps": rates,
-                "rover_position_m": pad_origin,
-                "rover_velocity_mps": (rover_v[0], rover_v[1], 0.0),
-                "rover_yaw_rad": (sim.rover.yaw_rad,),
-                "rover_yaw_rate_radps": (sim.rover.yaw_rate_radps,),
-                "relative_position_m": pad_origin - position,
-                "relative_velocity_mps": (rover_v[0] - velocity[0], rover_v[1] - velocity[1],
-                                          -velocity[2]),
-                **status,
-            }
+            values = self._state_values(position, velocity, rates, pad_origin, status)
         else:
             values = {
                 "drone_position_m": est_position,
@@ -495,6 +485,52 @@ class MovingPadLandingEnv(gym.Env):
         if self.obs_mode == "rgb":
             obs["camera_image"] = image
         return obs
+
+    def _state_values(self, position, velocity, rates, pad_origin, status) -> dict:
+        sim = self._sim
+        rover_v = sim.rover.velocity_mps
+        return {
+            "drone_position_m": position,
+            "drone_velocity_mps": velocity,
+            "drone_quaternion_xyzw": quat_normalize(sim.drone_quaternion_xyzw),
+            "drone_angular_velocity_radps": rates,
+            "rover_position_m": pad_origin,
+            "rover_velocity_mps": (rover_v[0], rover_v[1], 0.0),
+            "rover_yaw_rad": (sim.rover.yaw_rad,),
+            "rover_yaw_rate_radps": (sim.rover.yaw_rate_radps,),
+            "relative_position_m": pad_origin - position,
+            "relative_velocity_mps": (rover_v[0] - velocity[0], rover_v[1] - velocity[1],
+                                      -velocity[2]),
+            **status,
+        }
+
+    def privileged_observation(self) -> dict[str, np.ndarray]:
+        """The ``obs_mode="state"`` observation (simulator truth) at this step, in any mode.
+
+        For teacher-student training: a policy trained on truth labels the actions that a
+        sensor-only student learns to imitate (:mod:`baselines.distill`). It is never the
+        input of a deployable policy; the reference policy does not call it. Reading it
+        draws no random number, so it changes nothing in the episode.
+        """
+        if self._closed or not self._has_reset:
+            raise RuntimeError("privileged_observation() needs an episode: call reset() first "
+                               "(on an open environment)")
+        sim = self._sim
+        rotation_true = sim.drone_rotation()
+        position = np.asarray(sim.drone_position_m)
+        velocity = np.asarray(sim.drone_velocity_mps)
+        rates = rotation_true.T @ np.asarray(sim.drone_angular_velocity_world_radps)
+        pad_origin, _ = sim.pad_pose()
+        ap = sim.autopilot
+        mode_one_hot = np.zeros(5)
+        mode_one_hot[int(ap.mode)] = 1.0
+        status = {
+            "autopilot_armed": (1.0 if ap.armed else 0.0,),
+            "autopilot_mode": mode_one_hot,
+            "battery_soc": (sim.battery.soc,),
+        }
+        return self._state_packer.pack(
+            self._state_values(position, velocity, rates, pad_origin, status))
 
     def _distance_to_landing_point(self) -> float:
         sim = self._sim
