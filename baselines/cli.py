@@ -144,6 +144,15 @@ def build_parser() -> argparse.ArgumentParser:
     p_train = sub.add_parser("train", help="train PPO from a hyperparameter file")
     add_train_arguments(p_train)
     p_train.set_defaults(func=run_train)
+    from baselines.distill import add_distill_arguments, run_distill
+
+    p_distill = sub.add_parser(
+        "distill", help="DAgger: a sensors PPO student imitates a state PPO teacher",
+        description="Distil a state PPO teacher into a sensors PPO student (DAgger); "
+                    "fine-tune it afterwards with train --init-model.")
+    add_distill_arguments(p_distill)
+    p_distill.set_defaults(func=lambda args: run_distill(
+        args, "uav-land distill " + " ".join(sys.argv[2:])))
     p_compare = sub.add_parser("compare", help="one table and chart from evaluation files")
     add_compare_arguments(p_compare)
     p_compare.set_defaults(func=run_compare)

@@ -14,7 +14,7 @@ The student is an SB3 PPO model built from a ``sensors`` hyperparameter file
 (``configs/ppo/*.yaml``: network, normalisation keys, env settings of its last
 curriculum stage), so ``uav-land train --init-model OUT`` can fine-tune it with PPO.
 
-    python -m baselines.distill --teacher results/models/ppo_state \\
+    uav-land distill --teacher results/models/ppo_state \\
         --config configs/ppo/ppo_sensors_distill.yaml --out runs/ppo_sensors_distill
 
 Writes ``model.zip``, ``vecnormalize.pkl`` and ``distill.json`` (command, settings and,
@@ -214,33 +214,46 @@ def _fit(policy, optimizer, holder, data_obs, data_act, keys, epochs: int, batch
     return mean_loss
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m baselines.distill",
-        description="Distil a state PPO teacher into a sensors PPO student (DAgger).")
+def add_distill_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Arguments of ``uav-land distill`` (and ``python -m baselines.distill``)."""
     parser.add_argument("--teacher", required=True,
                         help="state PPO model (model.zip or its folder), e.g. "
                              "results/models/ppo_state")
     parser.add_argument("--config", required=True,
-                        help="sensors hyperparameter YAML (network, normalisation, env)")
+                        help="sensors hyperparameter YAML (network, normalisation, env), e.g. "
+                             "configs/ppo/ppo_sensors_distill.yaml")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--iterations", type=positive_int, default=8)
+    parser.add_argument("--iterations", type=positive_int, default=8,
+                        help="DAgger iterations (default: 8)")
     parser.add_argument("--episodes", type=positive_int, default=40,
                         help="episodes per iteration (default: 40)")
     parser.add_argument("--epochs", type=positive_int, default=8,
                         help="passes over the dataset per iteration (default: 8)")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    command = "python -m baselines.distill " + " ".join(sys.argv[1:] if argv is None else argv)
+    parser.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    return parser
+
+
+def run_distill(args: argparse.Namespace, command: str | None = None) -> int:
+    """Distil, then print where the student went; 2 on a bad teacher, config or path."""
     try:
         path = distill(args.teacher, args.config, args.out, iterations=args.iterations,
                        episodes_per_iteration=args.episodes, epochs=args.epochs,
                        seed=args.seed, command=command)
-    except (ValueError, FileNotFoundError) as error:
-        print(f"python -m baselines.distill: error: {error}", file=sys.stderr)
+    except (ValueError, FileNotFoundError, ImportError) as error:
+        print(f"distill: error: {error}", file=sys.stderr)
         return 2
-    print(f"wrote {path.parent}/ (model.zip, vecnormalize.pkl, distill.json)")
+    print(f"wrote {path.parent}/ (model.zip, vecnormalize.pkl, distill.json)\n"
+          f"evaluate: uav-land evaluate --policy ppo:{path.parent}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = add_distill_arguments(argparse.ArgumentParser(
+        prog="python -m baselines.distill",
+        description="Distil a state PPO teacher into a sensors PPO student (DAgger)."))
+    args = parser.parse_args(argv)
+    command = "python -m baselines.distill " + " ".join(sys.argv[1:] if argv is None else argv)
+    return run_distill(args, command)
 
 
 if __name__ == "__main__":

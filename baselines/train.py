@@ -4,7 +4,9 @@ A hyperparameter file (``configs/ppo/*.yaml``) has RL Zoo's layout: one top-leve
 env id, holding ``n_timesteps``, ``policy``, ``n_envs``, ``normalize``, ``policy_kwargs``,
 PPO's keyword arguments and ``env_kwargs``. This benchmark adds ``curriculum`` (stages of
 scenarios by start timestep), ``eval_freq`` / ``n_eval_episodes`` / ``eval_scenario`` and
-``checkpoint_freq``. :func:`load_hyperparameters` validates every key and value.
+``checkpoint_freq``, and ``init_log_std`` (with ``--init-model``: reset the loaded
+policy's action log-std, so that a converged model explores a changed task again).
+:func:`load_hyperparameters` validates every key and value.
 
 :func:`train` writes into its output folder::
 

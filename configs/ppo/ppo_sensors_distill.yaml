@@ -1,5 +1,5 @@
 # PPO on sensor observations, distilled: a student of the PPO-state agent. First
-#   python -m baselines.distill --teacher results/models/ppo_state \
+#   uav-land distill --teacher results/models/ppo_state \
 #     --config configs/ppo/ppo_sensors_distill.yaml --out runs/ppo_sensors_distill \
 #     --iterations 12 --episodes 60
 # (DAgger: the student's network, normalisation and episodes are this file's; the labels

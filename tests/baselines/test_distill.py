@@ -122,4 +122,18 @@ def test_cli_reports_a_bad_teacher_with_exit_code_2(tmp_path, capsys):
                                 str(_config(tmp_path, "sensors")), "--out", str(tmp_path / "o"),
                                 "--iterations", "1", "--episodes", "1"])
     assert code == 2
-    assert "error" in capsys.readouterr().err
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_uav_land_distill_runs_and_reports_bad_input(teacher, tmp_path, capsys):
+    from baselines.cli import main
+
+    model, root = teacher
+    assert main(["distill", "--teacher", str(model), "--config", str(_config(root, "sensors")),
+                 "--out", str(tmp_path / "cli"), "--iterations", "1", "--episodes", "1",
+                 "--epochs", "1"]) == 0
+    assert (tmp_path / "cli" / "model.zip").is_file()
+    assert "uav-land evaluate --policy ppo:" in capsys.readouterr().out
+    assert main(["distill", "--teacher", str(model), "--config", str(_config(root, "state")),
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "obs_mode" in capsys.readouterr().err
