@@ -461,14 +461,7 @@ class MovingPadLandingEnv(gym.Env):
                 occluded=frame != FRAME_OK,
             )
         self._last_tag_block = tag_block
-        ap = sim.autopilot
-        mode_one_hot = np.zeros(5)
-        mode_one_hot[int(ap.mode)] = 1.0
-        status = {
-            "autopilot_armed": (1.0 if ap.armed else 0.0,),
-            "autopilot_mode": mode_one_hot,
-            "battery_soc": (sim.battery.soc,),
-        }
+        status = self._status()
         if self.obs_mode == "state":
             values = self._state_values(position, velocity, rates, pad_origin, status)
         else:
@@ -485,6 +478,17 @@ class MovingPadLandingEnv(gym.Env):
         if self.obs_mode == "rgb":
             obs["camera_image"] = image
         return obs
+
+    def _status(self) -> dict:
+        sim = self._sim
+        ap = sim.autopilot
+        mode_one_hot = np.zeros(5)
+        mode_one_hot[int(ap.mode)] = 1.0
+        return {
+            "autopilot_armed": (1.0 if ap.armed else 0.0,),
+            "autopilot_mode": mode_one_hot,
+            "battery_soc": (sim.battery.soc,),
+        }
 
     def _state_values(self, position, velocity, rates, pad_origin, status) -> dict:
         sim = self._sim
@@ -521,14 +525,7 @@ class MovingPadLandingEnv(gym.Env):
         velocity = np.asarray(sim.drone_velocity_mps)
         rates = rotation_true.T @ np.asarray(sim.drone_angular_velocity_world_radps)
         pad_origin, _ = sim.pad_pose()
-        ap = sim.autopilot
-        mode_one_hot = np.zeros(5)
-        mode_one_hot[int(ap.mode)] = 1.0
-        status = {
-            "autopilot_armed": (1.0 if ap.armed else 0.0,),
-            "autopilot_mode": mode_one_hot,
-            "battery_soc": (sim.battery.soc,),
-        }
+        status = self._status()
         return self._state_packer.pack(
             self._state_values(position, velocity, rates, pad_origin, status))
 
