@@ -68,13 +68,15 @@ MovingPadLanding-v0:
     overrides: {reward.progress_weight: 5.0,
                 reward.tracking_weight: 0.1, reward.crash_penalty: 10.0,
                 reward.off_pad_penalty: 10.0, reward.time_penalty: 0.02,
-                # Part 2 flew at the pad below 1 m and into the rover's side: with a
-                # 45-degree cone capped at 2 m, "closer" means over the roof first.
+                # The weights of PPO-sensors part 4 (ppo_sensors_smooth.yaml), kept for
+                # the fine-tune. PPO-state part 2 flew at the pad below 1 m and into the
+                # rover's side: with a 45-degree cone capped at 2 m, "closer" means over
+                # the roof first.
                 reward.approach_cone_slope: 1.0, reward.approach_cone_cap_m: 2.0,
-                # Part 3 took off and reached the pad but its setpoints jumped with the
-                # sensor noise (+-0.5 of the range within a second) and it crashed
-                # there: ten times the smoothness weight. And the accuracy bonus at a
-                # 20 cm scale (the default 5 cm pays < 1 of 50 at 20 cm).
+                # PPO-sensors part 3 took off and reached the pad but its setpoints
+                # jumped with the sensor noise (+-0.5 of the range within a second) and
+                # it crashed there: ten times the smoothness weight. And the accuracy
+                # bonus at a 20 cm scale (the default 5 cm pays < 1 of 50 at 20 cm).
                 reward.smoothness_weight: 0.05, reward.accuracy_scale_m: 0.2}
     # 30 s per episode for the airborne stages: the reference lands in ~20 s from the
     # ground, 5-10 s from the air; hovering beyond that teaches nothing.
