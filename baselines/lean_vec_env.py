@@ -81,16 +81,10 @@ class LeanVecNormalize(VecNormalize):
         stacked = np.concatenate(columns, axis=1)
         batch_mean, batch_var = np.mean(stacked, axis=0), np.var(stacked, axis=0)
         stats = [self.obs_rms[key] for key in keys]
-        count = stats[0].count
-        if any(rms.count != count for rms in stats):  # not updated together: key by key
-            start = 0
-            for rms, block in zip(stats, columns, strict=True):
-                stop = start + block.shape[1]
-                rms.update_from_moments(batch_mean[start:stop].reshape(rms.mean.shape),
-                                        batch_var[start:stop].reshape(rms.var.shape), n)
-                start = stop
-            return
-        # RunningMeanStd.update_from_moments, elementwise over all keys at once.
+        # RunningMeanStd.update_from_moments, elementwise over all keys at once; each
+        # column carries its key's count, so keys updated apart still come out right.
+        sizes = [block.shape[1] for block in columns]
+        count = np.repeat([rms.count for rms in stats], sizes)
         mean = np.concatenate([rms.mean.reshape(-1) for rms in stats])
         var = np.concatenate([rms.var.reshape(-1) for rms in stats])
         delta = batch_mean - mean
@@ -101,11 +95,11 @@ class LeanVecNormalize(VecNormalize):
         m_2 = m_a + m_b + np.square(delta) * count * n / (count + n)
         new_var = m_2 / (count + n)
         start = 0
-        for rms, block in zip(stats, columns, strict=True):
-            stop = start + block.shape[1]
+        for rms, size in zip(stats, sizes, strict=True):
+            stop = start + size
             rms.mean = new_mean[start:stop].reshape(rms.mean.shape)
             rms.var = new_var[start:stop].reshape(rms.var.shape)
-            rms.count = n + count
+            rms.count = n + rms.count
             start = stop
 
     def normalize_obs(self, obs):

@@ -89,3 +89,23 @@ def test_saved_statistics_load_as_plain_sb3_vecnormalize(tmp_path):
     assert restored.norm_obs_keys == NORM_KEYS
     lean.close()
     restored.close()
+
+
+def test_keys_with_different_counts_update_as_in_sb3():
+    sb3, lean = _pair(False), _pair(True)
+    sb3.reset()
+    lean.reset()
+    extra = np.random.default_rng(1).normal(size=(5, 3))
+    for norm in (sb3, lean):  # one key has seen more samples than the others
+        norm.obs_rms["drone_position_m"].update(extra)
+    actions = np.full((2, 4), 0.2, dtype=np.float32)
+    for _ in range(10):
+        sb3.step(actions)
+        lean.step(actions)
+    for key in NORM_KEYS:
+        assert sb3.obs_rms[key].count == lean.obs_rms[key].count
+        assert np.array_equal(sb3.obs_rms[key].mean, lean.obs_rms[key].mean), key
+        assert np.array_equal(sb3.obs_rms[key].var, lean.obs_rms[key].var), key
+    assert lean.obs_rms["drone_position_m"].count != lean.obs_rms["battery_soc"].count
+    sb3.close()
+    lean.close()
