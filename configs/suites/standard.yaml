@@ -1,10 +1,12 @@
 description: >
   Every scenario of the benchmark, each evaluated on the protocol's seeded episodes
-  (seeds 0, 1, 2, ...): the reference system's straight drive, faster and curved rover
+  (seeds 0, 1, 2, ...): the reference system's straight drive, the same drive
+  started from any bearing around home, faster and curved rover
   paths, stop-and-go, fully random drives, and the disturbance and fault scenarios.
   `uav-land evaluate --suite standard --episodes 100`.
 scenarios:
   - seed_straight
+  - rotated_starts
   - straight_fast
   - circle
   - figure8

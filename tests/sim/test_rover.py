@@ -395,3 +395,38 @@ def test_step_before_reset_or_with_bad_dt_raises() -> None:
     rover.reset(RoverConfig(), np.random.default_rng(0), 1.0)
     with pytest.raises(ValueError, match="dt_s"):
         rover.step(0.0)
+
+
+def test_start_around_home_is_uniform_in_bearing_and_distance() -> None:
+    config = RoverConfig(start_distance_range_m=(3.0, 10.0), start_yaw_jitter_rad=math.pi)
+    distances, bearings = [], []
+    rover = Rover()
+    for seed in range(400):
+        rover.reset(config, np.random.default_rng(seed), 30.0)
+        x, y = rover.position_m
+        distances.append(math.hypot(x, y))
+        bearings.append(math.atan2(y, x))
+    assert 3.0 <= min(distances) < 3.2 and 9.8 < max(distances) <= 10.0
+    assert abs(np.mean(distances) - 6.5) < 0.3  # uniform in distance, mean (3 + 10) / 2
+    counts, _ = np.histogram(bearings, bins=4, range=(-math.pi, math.pi))
+    assert counts.min() > 70  # every quadrant around home (100 expected each)
+
+
+def test_start_around_home_keeps_every_other_draw() -> None:
+    around = RoverConfig(start_distance_range_m=(3.0, 10.0), speed_jitter_mps=0.5)
+    nominal = RoverConfig(speed_jitter_mps=0.5)
+    a, b = Rover(), Rover()
+    a.reset(around, np.random.default_rng(7), 30.0)
+    b.reset(nominal, np.random.default_rng(7), 30.0)
+    assert a.yaw_rad == b.yaw_rad
+    for _ in range(100):
+        a.step(0.05)
+        b.step(0.05)
+    assert a.speed_mps == b.speed_mps
+
+
+def test_start_distance_range_is_checked() -> None:
+    with pytest.raises(ValueError, match="start_distance_range_m must be .min, max."):
+        RoverConfig(start_distance_range_m=(5.0, 3.0))
+    with pytest.raises(ValueError, match=r"start_distance_range_m\[1\]"):
+        RoverConfig(start_distance_range_m=(5.0, 3000.0))

@@ -101,6 +101,10 @@ class RoverConfig:
         speed_jitter_mps: half-width of the uniform per-episode speed jitter.
         start_position_m: nominal start ``(x, y)``.
         start_position_jitter_m: radius of the disc the start position is drawn in.
+        start_distance_range_m: ``(min, max)`` distance from home (the world origin), or
+            None. When given, the start is drawn at a uniform bearing around home and a
+            distance uniform in that range, in place of ``start_position_m`` and its jitter
+            (the same random draws, so every other draw of the episode is unchanged).
         start_yaw_rad: nominal start heading, in ``[-pi, pi]``.
         start_yaw_jitter_rad: half-width of the uniform start-heading jitter, in ``[0, pi]``.
         max_accel_mps2: longitudinal acceleration and braking limit.
@@ -127,6 +131,7 @@ class RoverConfig:
     speed_jitter_mps: float = 0.0
     start_position_m: tuple[float, float] = (5.0, 5.0)
     start_position_jitter_m: float = 0.5
+    start_distance_range_m: tuple[float, float] | None = None
     start_yaw_rad: float = 0.0
     start_yaw_jitter_rad: float = 0.2
     max_accel_mps2: float = 2.0
@@ -153,6 +158,13 @@ class RoverConfig:
                 value = check_range(name, value, low, high)
             # The checked value: a float, and -0.0 (which rng.uniform(-x, x) refuses) as 0.0.
             object.__setattr__(self, name, value)
+        if self.start_distance_range_m is not None:
+            near, far = check_vector("start_distance_range_m", self.start_distance_range_m, 2,
+                                     0.0, 1000.0)
+            if near > far:
+                raise ValueError(f"start_distance_range_m must be (min, max) with min <= max, "
+                                 f"got {list(self.start_distance_range_m)}")
+            object.__setattr__(self, "start_distance_range_m", (near, far))
         if self.lane_change_period_m < 2.0 * self.lane_change_length_m:
             raise ValueError(
                 f"lane_change_period_m must be at least 2 * lane_change_length_m "
@@ -209,11 +221,18 @@ class Rover:
         kind = config.trajectory
         if kind == "random":
             kind = TRAJECTORY_KINDS[int(rng.integers(len(TRAJECTORY_KINDS)))]
-        # Square root of a uniform draw makes the start uniform over the disc's area.
-        radius_m = config.start_position_jitter_m * math.sqrt(rng.random())
+        unit = rng.random()
         bearing_rad = rng.uniform(-math.pi, math.pi)
-        start_x = config.start_position_m[0] + radius_m * math.cos(bearing_rad)
-        start_y = config.start_position_m[1] + radius_m * math.sin(bearing_rad)
+        if config.start_distance_range_m is None:
+            # Square root of a uniform draw makes the start uniform over the disc's area.
+            radius_m = config.start_position_jitter_m * math.sqrt(unit)
+            start_x = config.start_position_m[0] + radius_m * math.cos(bearing_rad)
+            start_y = config.start_position_m[1] + radius_m * math.sin(bearing_rad)
+        else:  # around home: bearing and distance each uniform
+            near, far = config.start_distance_range_m
+            distance_m = near + (far - near) * unit
+            start_x = distance_m * math.cos(bearing_rad)
+            start_y = distance_m * math.sin(bearing_rad)
         yaw_jitter = config.start_yaw_jitter_rad
         start_yaw = wrap_angle_fast(config.start_yaw_rad + rng.uniform(-yaw_jitter, yaw_jitter))
         speed_jitter = config.speed_jitter_mps

@@ -1,0 +1,464 @@
+"""DAgger from the reference policy into a learned student with a frame-invariant view.
+
+The teacher is :class:`~controllers.ReferencePolicy`: it acts from the same ``sensors``
+observation the student has (never from truth) and lands across the whole standard suite,
+so its actions are legal labels for a sensors student. DAgger (Ross et al., 2011) flies
+episodes with the teacher, the student, or a mix, and labels *every visited state* with
+the teacher's action, so the student learns to recover from its own mistakes:
+
+* each mixture component (a scenario with overrides) is flown by the teacher with
+  probability ``teacher_share[k]`` in the ``k``-th iteration since it became active, by the
+  student otherwise; the teacher keeps observing (its estimators and mission tree run on
+  every step) so its label is always what it would do from there;
+* the student is an SB3 PPO actor (``MultiInputPolicy``) on the learner observation of
+  :mod:`uav_land_env.wrappers`; its action mean is fitted to the labels by mean squared
+  error in physical units (m/s, rad/s), on all data so far;
+* the **curriculum** is a list of levels of mixture components. The next level joins the
+  mixture once the student's measured success over the active components reaches
+  ``advance_at_success`` (or after ``max_iterations_per_level``). Within the active ones,
+  episodes go to components in proportion to ``weight * (failure rate + 0.1)``, measured on
+  the student's own episodes, so practice goes where the student fails;
+* after each fit the student flies ``selection.episodes_per_scenario`` episodes of each
+  selection scenario (the standard suite) on selection seeds; the best iteration by mean
+  success (``aborted`` counts in ``low_battery``), then by median touchdown error, is kept.
+
+Every episode is seeded from :data:`IMITATION_SEED_BASE` or :data:`SELECTION_SEED_BASE`,
+never from the protocol's 0-99. A state student (``obs_mode: state``) is trained the same
+way: the teacher still flies from sensors, the student reads the privileged observation.
+
+Writes into ``out_dir``: ``model.zip`` + ``vecnormalize.pkl`` (the selected student,
+loadable by ``--policy ppo:OUT`` and ``uav-land train --init-model``), ``final/`` (the last
+iteration's), ``imitate.json`` (command, settings, per-iteration history) and
+``imitation_curve.png``::
+
+    python -m baselines.imitate --config configs/ppo/ppo_sensors/imitate.yaml --out runs/x
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from baselines.imitation_config import ImitationConfig, MixtureComponent, load_imitation_config
+from uav_land_env import ENV_ID
+from uav_land_env.wrappers import LearnerFeatures, LearnerObservation
+
+RL_EXTRA_HINT = "imitation needs stable-baselines3 and torch: pip install -e '.[rl]'"
+#: Training episodes are seeded from here on, selection episodes from the next base: both
+#: far from the protocol's seeds (0, 1, ...), PPO's (1e6) and the state distillation's.
+IMITATION_SEED_BASE = 2_000_000
+SELECTION_SEED_BASE = 2_900_000
+SAFE_END = {"landed"}
+SAFE_END_LOW_BATTERY = {"landed", "aborted"}
+
+
+def _safe(scenario: str, outcome: str) -> bool:
+    """Success as the benchmark counts it: in ``low_battery`` an abort is right too."""
+    return outcome in (SAFE_END_LOW_BATTERY if scenario == "low_battery" else SAFE_END)
+
+
+class Student:
+    """The SB3 PPO model being fitted, with its observation statistics."""
+
+    def __init__(self, config: ImitationConfig, seed: int) -> None:
+        try:
+            import torch
+            from stable_baselines3 import PPO
+            from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+        except ImportError as error:  # pragma: no cover - depends on the extra
+            raise ImportError(RL_EXTRA_HINT) from error
+        self.config = config
+        first = config.components[0]
+
+        def make() -> gym.Env:
+            return LearnerObservation(gym.make(
+                ENV_ID, obs_mode=config.obs_mode, scenario=first.scenario,
+                tag_source=config.tag_source, overrides=first.overrides or None))
+
+        # The holder env only gives the model and the statistics their spaces.
+        self.holder = VecNormalize(DummyVecEnv([make]), training=True, norm_obs=True,
+                                   norm_reward=True, clip_obs=10.0, gamma=config.gamma,
+                                   norm_obs_keys=list(config.norm_obs_keys))
+        policy_kwargs = {"net_arch": dict(pi=list(config.net_arch), vf=list(config.net_arch)),
+                         "activation_fn": getattr(torch.nn, config.activation_fn),
+                         "log_std_init": config.log_std_init}
+        self.model = PPO("MultiInputPolicy", self.holder, device="cpu", seed=seed, verbose=0,
+                         policy_kwargs=policy_kwargs, gamma=config.gamma)
+        self.policy = self.model.policy
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.learning_rate)
+        space = self.model.action_space
+        self.low, self.high = space.low.astype(np.float32), space.high.astype(np.float32)
+
+    def act(self, features: dict[str, np.ndarray]) -> np.ndarray:
+        """The deterministic action for one learner observation."""
+        import torch
+
+        normalised = self.holder.normalize_obs({k: v[None] for k, v in features.items()})
+        with torch.no_grad():
+            obs = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in normalised.items()}
+            mean = self.policy.get_distribution(obs).distribution.mean
+        return np.clip(mean.numpy()[0], self.low, self.high)
+
+    def update_statistics(self, batch: dict[str, np.ndarray]) -> None:
+        for key in self.config.norm_obs_keys:
+            self.holder.obs_rms[key].update(batch[key])
+
+    def fit(self, observations: dict[str, np.ndarray], labels: np.ndarray,
+            rng: np.random.Generator) -> float:
+        """Fit the action mean to ``labels`` (physical units); the last epoch's mean loss."""
+        import torch
+
+        normalised = self.holder.normalize_obs(observations)
+        obs_t = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in normalised.items()}
+        act_t = torch.as_tensor(labels, dtype=torch.float32)
+        n, size = len(act_t), self.config.batch_size
+        self.policy.set_training_mode(True)
+        mean_loss = 0.0
+        for _ in range(self.config.epochs):
+            order = torch.as_tensor(rng.permutation(n))
+            total = 0.0
+            for start in range(0, n, size):
+                index = order[start:start + size]
+                features = self.policy.extract_features({k: v[index] for k, v in obs_t.items()},
+                                                        self.policy.pi_features_extractor)
+                mean = self.policy.action_net(self.policy.mlp_extractor.forward_actor(features))
+                loss = torch.mean((mean - act_t[index]) ** 2)
+                self.optimizer.zero_grad()
+                loss.backward()
+                self.optimizer.step()
+                total += loss.item() * len(index)
+            mean_loss = total / n
+        self.policy.set_training_mode(False)
+        return mean_loss
+
+    def save(self, folder: Path) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self.model.save(str(folder / "model.zip"))
+        self.holder.save(str(folder / "vecnormalize.pkl"))
+
+    def close(self) -> None:
+        self.holder.close()
+
+
+class Episodes:
+    """Flies seeded episodes of mixture components and selection scenarios."""
+
+    def __init__(self, config: ImitationConfig) -> None:
+        from controllers import ReferencePolicy
+
+        self.config = config
+        self._envs: dict[tuple[str, str], gym.Env] = {}
+        self._teacher_class = ReferencePolicy
+        self.teacher = None
+
+    def env(self, scenario: str, overrides: dict[str, Any]) -> gym.Env:
+        key = (scenario, json.dumps(overrides, sort_keys=True))
+        if key not in self._envs:
+            # The teacher flies from sensors; a state student reads the privileged truth.
+            self._envs[key] = gym.make(ENV_ID, obs_mode="sensors", scenario=scenario,
+                                       tag_source=self.config.tag_source,
+                                       overrides=overrides or None,
+                                       max_episode_steps=self.config.max_episode_steps)
+            if self.teacher is None:
+                self.teacher = self._teacher_class.for_env(self._envs[key])
+        return self._envs[key]
+
+    def fly(self, scenario: str, overrides: dict[str, Any], seed: int, student: Student,
+            by_teacher: bool, label: bool) -> tuple[str, float | None, dict | None, np.ndarray]:
+        """One episode: (outcome, touchdown error, learner observations, teacher labels)."""
+        env = self.env(scenario, overrides)
+        inner = env.unwrapped
+        features = LearnerFeatures(self.config.obs_mode, inner.config.sim.control_dt_s)
+        obs, _ = env.reset(seed=seed)
+        rows: dict[str, list[np.ndarray]] = defaultdict(list)
+        labels: list[np.ndarray] = []
+        start = True
+        while True:
+            raw = obs if self.config.obs_mode == "sensors" else inner.privileged_observation()
+            learner = features(raw)
+            teacher_action = None
+            if label or by_teacher:
+                teacher_action, _ = self.teacher.predict(obs, episode_start=start)
+            start = False
+            if label:
+                for key, value in learner.items():
+                    rows[key].append(value)
+                labels.append(teacher_action)
+            action = teacher_action if by_teacher else student.act(learner)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                outcome = info.get("outcome") or "timeout"
+                error = info.get("touchdown_error_m")
+                data = {k: np.stack(v) for k, v in rows.items()} if label else None
+                return (outcome, None if error is None else float(error), data,
+                        np.stack(labels) if label else np.zeros((0, 4), np.float32))
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+
+
+def _allocate(components: list[MixtureComponent], failure: dict[str, float], episodes: int,
+              rng: np.random.Generator) -> list[MixtureComponent]:
+    """``episodes`` components drawn in proportion to weight * (failure rate + 0.1)."""
+    weights = np.array([c.weight * (failure.get(c.name, 1.0) + 0.1) for c in components])
+    picks = rng.choice(len(components), size=episodes, p=weights / weights.sum())
+    return [components[i] for i in picks]
+
+
+def imitate(
+    config_path: str | Path,
+    out_dir: str | Path,
+    init_model: str | Path | None = None,
+    seed: int = 0,
+    iterations: int | None = None,
+    episodes_per_iteration: int | None = None,
+    progress: bool = True,
+    command: str | None = None,
+) -> Path:
+    """Train a student by DAgger from the reference policy; returns the selected
+    ``model.zip``. ``iterations`` / ``episodes_per_iteration`` override the file's.
+    ``init_model`` is not supported (a DAgger run starts from a fresh network)."""
+    if init_model is not None:
+        raise ValueError("imitate starts from a fresh student; init_model is not supported "
+                         "(put the imitate part first in a recipe)")
+    import torch
+    from tqdm import tqdm
+
+    config = load_imitation_config(config_path)
+    n_iterations = iterations or config.iterations
+    per_iteration = episodes_per_iteration or config.episodes_per_iteration
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    wall_start = time.perf_counter()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    student = Student(config, seed)
+    episodes = Episodes(config)
+    data: dict[str, list[np.ndarray]] = defaultdict(list)
+    labels: list[np.ndarray] = []
+    active_since: dict[str, int] = {}
+    level, level_iterations = 0, 0
+    failure: dict[str, float] = {}
+    history: list[dict[str, Any]] = []
+    best: tuple[float, float] | None = None
+    episode_index = 0
+    total_steps = 0
+    bar = tqdm(total=n_iterations * per_iteration, desc="DAgger episodes", disable=not progress,
+               dynamic_ncols=True)
+    try:
+        for iteration in range(n_iterations):
+            active = [c for c in config.components if c.level <= level]
+            for c in active:
+                active_since.setdefault(c.name, iteration)
+            outcomes: dict[str, Counter] = defaultdict(Counter)
+            student_outcomes: dict[str, Counter] = defaultdict(Counter)
+            new_rows: dict[str, list[np.ndarray]] = defaultdict(list)
+            for component in _allocate(active, failure, per_iteration, rng):
+                age = iteration - active_since[component.name]
+                share = config.teacher_share[min(age, len(config.teacher_share) - 1)]
+                by_teacher = bool(rng.random() < share)
+                outcome, _, rows, episode_labels = episodes.fly(
+                    component.scenario, component.overrides,
+                    IMITATION_SEED_BASE + 100_000 * seed + episode_index, student,
+                    by_teacher=by_teacher, label=True)
+                episode_index += 1
+                total_steps += len(episode_labels)
+                for key, value in rows.items():
+                    new_rows[key].append(value)
+                labels.append(episode_labels)
+                outcomes[component.name][outcome] += 1
+                if not by_teacher:
+                    student_outcomes[component.name][outcome] += 1
+                bar.update(1)
+            batch = {k: np.concatenate(v) for k, v in new_rows.items()}
+            student.update_statistics(batch)
+            for key, value in batch.items():
+                data[key].append(value)
+            fit_start = time.perf_counter()
+            loss = student.fit({k: np.concatenate(v) for k, v in data.items()},
+                               np.concatenate(labels), rng)
+            fit_s = time.perf_counter() - fit_start
+            # Measured success of the student's own episodes drives the curriculum.
+            for name, counts in student_outcomes.items():
+                scenario = next(c.scenario for c in active if c.name == name)
+                n = sum(counts.values())
+                failure[name] = 1.0 - sum(v for k, v in counts.items()
+                                          if _safe(scenario, k)) / n
+            flown = sum(sum(c.values()) for c in student_outcomes.values())
+            safe = sum(v for name, counts in student_outcomes.items() for k, v in counts.items()
+                       if _safe(next(c.scenario for c in active if c.name == name), k))
+            student_success = safe / flown if flown else None
+            level_iterations += 1
+            advanced = False
+            if level + 1 < config.levels and (
+                    (student_success is not None
+                     and student_success >= config.advance_at_success)
+                    or level_iterations >= config.max_iterations_per_level):
+                level, level_iterations, advanced = level + 1, 0, True
+            selection = _select(episodes, student, config, seed)
+            score = (selection["mean_success"], -selection["median_touchdown_error_m"])
+            is_best = best is None or score > best
+            if is_best:
+                best = score
+                student.save(out)
+            record = {
+                "iteration": iteration, "level": level - advanced, "advanced": advanced,
+                "samples": int(sum(len(x) for x in labels)), "episodes": per_iteration,
+                "student_success": student_success, "loss": loss, "fit_time_s": fit_s,
+                "outcomes": {k: dict(v) for k, v in outcomes.items()},
+                "student_outcomes": {k: dict(v) for k, v in student_outcomes.items()},
+                "selection": selection, "selected": is_best,
+                "wall_time_s": time.perf_counter() - wall_start,
+            }
+            history.append(record)
+            _write_record(out, config, command, seed, history, total_steps, wall_start,
+                          n_iterations, per_iteration)
+            bar.set_postfix(level=level, loss=f"{loss:.3f}",
+                            student="-" if student_success is None else f"{student_success:.0%}",
+                            select=f"{selection['mean_success']:.0%}")
+        student.save(out / "final")
+    finally:
+        bar.close()
+        episodes.close()
+        student.close()
+        torch.set_num_threads(threads)
+    _plot(history, out / "imitation_curve.png")
+    return out / "model.zip"
+
+
+def _select(episodes: Episodes, student: Student, config: ImitationConfig,
+            seed: int) -> dict[str, Any]:
+    """The student alone on every selection scenario, on selection seeds."""
+    per_scenario, errors = {}, []
+    for index, scenario in enumerate(config.selection_scenarios):
+        outcomes = Counter()
+        for k in range(config.selection_episodes):
+            outcome, error, _, _ = episodes.fly(
+                scenario, {}, SELECTION_SEED_BASE + 10_000 * seed + 100 * index + k, student,
+                by_teacher=False, label=False)
+            outcomes[outcome] += 1
+            if error is not None:
+                errors.append(error)
+        per_scenario[scenario] = {
+            "success": sum(v for k, v in outcomes.items() if _safe(scenario, k))
+            / config.selection_episodes,
+            "outcomes": dict(outcomes)}
+    return {"mean_success": float(np.mean([v["success"] for v in per_scenario.values()])),
+            "median_touchdown_error_m": float(np.median(errors)) if errors else float("inf"),
+            "scenarios": per_scenario}
+
+
+def _write_record(out: Path, config: ImitationConfig, command: str | None, seed: int,
+                  history: list[dict[str, Any]], total_steps: int, wall_start: float,
+                  iterations: int, per_iteration: int) -> None:
+    import stable_baselines3
+    import torch
+
+    wall = time.perf_counter() - wall_start
+    record = {
+        "command": command or f"imitate({config.path!r})", "config_path": config.path,
+        "obs_mode": config.obs_mode, "seed": seed, "iterations": iterations,
+        "episodes_per_iteration": per_iteration, "labelled_env_steps": total_steps,
+        "wall_time_s": wall,
+        "selected_iteration": next((h["iteration"] for h in reversed(history)
+                                    if h["selected"]), None),
+        "history": history,
+        "versions": {"python": platform.python_version(),
+                     "stable_baselines3": stable_baselines3.__version__,
+                     "torch": torch.__version__, "gymnasium": gym.__version__,
+                     "numpy": np.__version__},
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform()},
+    }
+    (out / "imitate.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+
+
+def _plot(history: list[dict[str, Any]], png_path: Path) -> Path:
+    """Selection success per scenario and iteration (heat map) and the student's mean."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    scenarios = list(history[0]["selection"]["scenarios"]) if history else []
+    grid = np.array([[h["selection"]["scenarios"][s]["success"] for h in history]
+                     for s in scenarios]) if history else np.zeros((0, 0))
+    figure = Figure(figsize=(9, 7), constrained_layout=True)
+    FigureCanvasAgg(figure)
+    top, bottom = figure.subplots(2, 1, height_ratios=[3, 1.4])
+    if grid.size:
+        image = top.imshow(100 * grid, aspect="auto", cmap="RdYlGn", vmin=0, vmax=100)
+        top.set_yticks(range(len(scenarios)), scenarios, fontsize=8)
+        top.set_xticks(range(len(history)))
+        figure.colorbar(image, ax=top, label="selection success (%)")
+        iterations = [h["iteration"] for h in history]
+        bottom.plot(iterations, [100 * h["selection"]["mean_success"] for h in history], "o-",
+                    label="selection: mean over scenarios")
+        bottom.plot(iterations, [np.nan if h["student_success"] is None
+                                 else 100 * h["student_success"] for h in history], "s--",
+                    label="training: student-flown episodes")
+        for h in history:
+            if h["advanced"]:
+                bottom.axvline(h["iteration"], color="grey", linestyle=":", linewidth=0.8)
+        bottom.set_ylim(-2, 102)
+        bottom.legend(fontsize="small")
+    top.set_title("DAgger from the reference policy: student success on the selection "
+                  "scenarios")
+    bottom.set_xlabel("iteration (dotted: curriculum level advanced)")
+    bottom.set_ylabel("success (%)")
+    bottom.grid(alpha=0.3)
+    figure.savefig(png_path, dpi=100)
+    return png_path
+
+
+def add_imitate_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Arguments of ``uav-land imitate`` (and ``python -m baselines.imitate``)."""
+    from baselines.arguments import positive_int
+
+    parser.add_argument("--config", required=True,
+                        help="imitation YAML, e.g. configs/ppo/ppo_sensors/imitate.yaml")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--iterations", type=positive_int, default=None,
+                        help="DAgger iterations (default: the file's)")
+    parser.add_argument("--episodes", type=positive_int, default=None,
+                        help="episodes per iteration (default: the file's)")
+    parser.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def run_imitate(args: argparse.Namespace, command: str | None = None) -> int:
+    """Imitate, then print where the student went; 2 on a bad config."""
+    try:
+        path = imitate(args.config, args.out, seed=args.seed, iterations=args.iterations,
+                       episodes_per_iteration=args.episodes, progress=not args.no_progress,
+                       command=command)
+    except (ValueError, ImportError) as error:
+        print(f"imitate: error: {error}", file=sys.stderr)
+        return 2
+    print(f"wrote {path.parent}/ (model.zip, vecnormalize.pkl, imitate.json)\n"
+          f"evaluate: uav-land evaluate --policy ppo:{path.parent}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = add_imitate_arguments(argparse.ArgumentParser(
+        prog="python -m baselines.imitate",
+        description="DAgger from the reference policy into a learned student."))
+    args = parser.parse_args(argv)
+    command = "python -m baselines.imitate " + " ".join(sys.argv[1:] if argv is None else argv)
+    return run_imitate(args, command)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,237 @@
+"""The imitation recipe: a validated, frozen view of an ``imitate`` YAML file.
+
+An imitation file trains a ``sensors`` (or ``state``) student by DAgger from the reference
+policy (:mod:`baselines.imitate`). Its sections::
+
+    obs_mode: sensors              # the student's raw observation mode (it sees the
+                                   # frame-invariant learner observation built from it)
+    tag_source: geometric
+    student:                       # the SB3 PPO network the student is (so that
+      net_arch: [256, 256]         # `uav-land train --init-model` fine-tunes it)
+      activation_fn: Tanh
+      log_std_init: -2.3           # the action std it is saved with
+      norm_obs_keys: [...]         # learner keys normalised by VecNormalize
+      gamma: 0.995                 # of the VecNormalize return statistics it is saved with
+    dagger:
+      iterations: 12
+      episodes_per_iteration: 120
+      teacher_share: [1.0, 0.5, 0.0]   # by iterations since a component became active
+      epochs: 6
+      batch_size: 1024
+      learning_rate: 1.0e-3
+      max_episode_steps: 2400
+    curriculum:                    # levels of the scenario mixture
+      advance_at_success: 0.8      # measured student success over the active levels ...
+      max_iterations_per_level: 3  # ... or this many iterations, whichever comes first
+      levels:
+        - - {scenario: rotated_starts, weight: 1.0}
+          - {scenario: rotated_starts, overrides: {rover.speed_mps: 1.0}, weight: 1.0}
+        - - ...
+    selection:                     # checkpoint selection, on training seeds
+      scenarios: [seed_straight, ...]
+      episodes_per_scenario: 2
+
+Every key is checked; an unknown or malformed one is a ``ValueError`` naming the file and
+the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from uav_land_env import load_config
+from uav_land_env.wrappers import LEARNER_LAYOUTS
+
+_SECTIONS = {"obs_mode", "tag_source", "student", "dagger", "curriculum", "selection",
+             "description"}
+_STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma"}
+_DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs", "batch_size",
+           "learning_rate", "max_episode_steps"}
+_CURRICULUM = {"advance_at_success", "max_iterations_per_level", "levels"}
+_SELECTION = {"scenarios", "episodes_per_scenario"}
+_COMPONENT = {"scenario", "overrides", "weight", "name"}
+ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU")
+
+
+@dataclass(frozen=True)
+class MixtureComponent:
+    """One scenario of the training mixture, with its overrides and sampling weight."""
+
+    name: str
+    scenario: str
+    overrides: dict[str, Any]
+    weight: float
+    level: int
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """Everything :func:`baselines.imitate.imitate` needs (see the module docstring)."""
+
+    path: str
+    obs_mode: str
+    tag_source: str
+    net_arch: tuple[int, ...]
+    activation_fn: str
+    log_std_init: float
+    norm_obs_keys: tuple[str, ...]
+    gamma: float
+    iterations: int
+    episodes_per_iteration: int
+    teacher_share: tuple[float, ...]
+    epochs: int
+    batch_size: int
+    learning_rate: float
+    max_episode_steps: int
+    advance_at_success: float
+    max_iterations_per_level: int
+    components: tuple[MixtureComponent, ...]
+    selection_scenarios: tuple[str, ...]
+    selection_episodes: int
+
+    @property
+    def levels(self) -> int:
+        return 1 + max(c.level for c in self.components)
+
+
+def _mapping(where: str, value: Any, allowed: set[str]) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be a mapping, got {type(value).__name__}")
+    unknown = sorted(set(value) - allowed)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    return value
+
+
+def _number(where: str, value: Any, low: float, high: float, integer: bool = False) -> Any:
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or not low <= value <= high:
+        raise ValueError(f"{where} must be {'an integer' if integer else 'a number'} in "
+                         f"[{low:g}, {high:g}], got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _required(where: str, section: dict[str, Any], key: str) -> Any:
+    if key not in section:
+        raise ValueError(f"{where}: missing key {key!r}")
+    return section[key]
+
+
+def load_imitation_config(path: str | Path) -> ImitationConfig:
+    """Read and check an imitation YAML file (module docstring)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"imitation config {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path}: not valid YAML: {error}") from None
+    top = _mapping(str(path), data, _SECTIONS)
+    obs_mode = _required(str(path), top, "obs_mode")
+    if obs_mode not in LEARNER_LAYOUTS:
+        raise ValueError(f"{path}: obs_mode must be one of {sorted(LEARNER_LAYOUTS)}, got "
+                         f"{obs_mode!r}")
+    tag_source = top.get("tag_source", "geometric")
+    if tag_source not in ("geometric", "render"):
+        raise ValueError(f"{path}: tag_source must be 'geometric' or 'render', got "
+                         f"{tag_source!r}")
+    student = _mapping(f"{path}: student", _required(str(path), top, "student"), _STUDENT)
+    net_arch = student.get("net_arch", [256, 256])
+    if not (isinstance(net_arch, list) and net_arch
+            and all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in net_arch)):
+        raise ValueError(f"{path}: student.net_arch must be a list of positive layer sizes, "
+                         f"got {net_arch!r}")
+    activation = student.get("activation_fn", "Tanh")
+    if activation not in ACTIVATIONS:
+        raise ValueError(f"{path}: student.activation_fn must be one of {ACTIVATIONS}, got "
+                         f"{activation!r}")
+    keys = student.get("norm_obs_keys", [])
+    layout = LEARNER_LAYOUTS[obs_mode]
+    if not isinstance(keys, list) or any(k not in layout for k in keys):
+        bad = [k for k in keys if k not in layout] if isinstance(keys, list) else keys
+        raise ValueError(f"{path}: student.norm_obs_keys has keys that are not in the "
+                         f"{obs_mode} learner observation: {bad!r}")
+    dagger = _mapping(f"{path}: dagger", _required(str(path), top, "dagger"), _DAGGER)
+    share = dagger.get("teacher_share", [1.0, 0.5, 0.0])
+    if not (isinstance(share, list) and share):
+        raise ValueError(f"{path}: dagger.teacher_share must be a non-empty list")
+    share = tuple(_number(f"{path}: dagger.teacher_share[{i}]", v, 0.0, 1.0)
+                  for i, v in enumerate(share))
+    curriculum = _mapping(f"{path}: curriculum", _required(str(path), top, "curriculum"),
+                          _CURRICULUM)
+    levels = _required(f"{path}: curriculum", curriculum, "levels")
+    if not (isinstance(levels, list) and levels and all(isinstance(lv, list) and lv
+                                                        for lv in levels)):
+        raise ValueError(f"{path}: curriculum.levels must be a non-empty list of non-empty "
+                         "lists of mixture components")
+    components = []
+    for level, entries in enumerate(levels):
+        for i, entry in enumerate(entries):
+            where = f"{path}: curriculum.levels[{level}][{i}]"
+            entry = _mapping(where, entry, _COMPONENT)
+            scenario = _required(where, entry, "scenario")
+            overrides = entry.get("overrides") or {}
+            if not isinstance(overrides, dict):
+                raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
+            try:
+                load_config(scenario, overrides)
+            except (ValueError, TypeError) as error:
+                raise ValueError(f"{where}: {error}") from None
+            name = entry.get("name") or (scenario if not overrides else
+                                         f"{scenario}+" + ",".join(f"{k}={v}" for k, v
+                                                                   in overrides.items()))
+            components.append(MixtureComponent(
+                name=str(name), scenario=str(scenario), overrides=dict(overrides),
+                weight=_number(f"{where}.weight", entry.get("weight", 1.0), 1e-6, 1e6),
+                level=level))
+    names = [c.name for c in components]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: mixture component names must be unique (set 'name:'), "
+                         f"got {names}")
+    selection = _mapping(f"{path}: selection", _required(str(path), top, "selection"),
+                         _SELECTION)
+    scenarios = _required(f"{path}: selection", selection, "scenarios")
+    if not (isinstance(scenarios, list) and scenarios):
+        raise ValueError(f"{path}: selection.scenarios must be a non-empty list")
+    for scenario in scenarios:
+        try:
+            load_config(scenario)
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"{path}: selection.scenarios: {error}") from None
+    return ImitationConfig(
+        path=str(path), obs_mode=obs_mode, tag_source=tag_source,
+        net_arch=tuple(net_arch), activation_fn=activation,
+        log_std_init=_number(f"{path}: student.log_std_init",
+                             student.get("log_std_init", -2.3), -10.0, 2.0),
+        norm_obs_keys=tuple(keys),
+        gamma=_number(f"{path}: student.gamma", student.get("gamma", 0.995), 0.0, 1.0),
+        iterations=_number(f"{path}: dagger.iterations", dagger.get("iterations", 10), 1,
+                           10_000, integer=True),
+        episodes_per_iteration=_number(f"{path}: dagger.episodes_per_iteration",
+                                       dagger.get("episodes_per_iteration", 100), 1,
+                                       1_000_000, integer=True),
+        teacher_share=share,
+        epochs=_number(f"{path}: dagger.epochs", dagger.get("epochs", 6), 1, 10_000,
+                       integer=True),
+        batch_size=_number(f"{path}: dagger.batch_size", dagger.get("batch_size", 1024), 1,
+                           10_000_000, integer=True),
+        learning_rate=_number(f"{path}: dagger.learning_rate",
+                              dagger.get("learning_rate", 1e-3), 1e-8, 1.0),
+        max_episode_steps=_number(f"{path}: dagger.max_episode_steps",
+                                  dagger.get("max_episode_steps", 2400), 1, 1_000_000,
+                                  integer=True),
+        advance_at_success=_number(f"{path}: curriculum.advance_at_success",
+                                   curriculum.get("advance_at_success", 0.8), 0.0, 1.0),
+        max_iterations_per_level=_number(
+            f"{path}: curriculum.max_iterations_per_level",
+            curriculum.get("max_iterations_per_level", 3), 1, 10_000, integer=True),
+        components=tuple(components),
+        selection_scenarios=tuple(scenarios),
+        selection_episodes=_number(f"{path}: selection.episodes_per_scenario",
+                                   selection.get("episodes_per_scenario", 2), 1, 10_000,
+                                   integer=True),
+    )

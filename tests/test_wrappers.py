@@ -1,0 +1,147 @@
+"""The learner observation: frame invariance in closed form, memory, batching, errors."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import uav_land_env  # noqa: F401
+from controllers import ReferencePolicy
+from uav_land_env.wrappers import (
+    BatchedLearnerFeatures,
+    LearnerFeatures,
+    LearnerObservation,
+    learner_obs_mode_of,
+    learner_observation_space,
+)
+
+THETA_RAD = 1.1  # the whole scene turned about home by this ...
+SHIFT_M = np.array([3.0, -7.0])  # ... and moved (home with it) by this
+
+
+def _stream(obs_mode: str, steps: int = 2400) -> tuple[list[dict], float]:
+    """Raw observations of the reference policy's flight: take-off, chase, tag in view."""
+    env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="seed_straight")
+    policy = ReferencePolicy.for_env(env)
+    obs, _ = env.reset(seed=3)
+    stream = []
+    for step in range(steps):
+        raw = obs if obs_mode == "sensors" else env.unwrapped.privileged_observation()
+        stream.append({k: np.array(v, dtype=np.float64) for k, v in raw.items()})
+        action, _ = policy.predict(obs, episode_start=step == 0)
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    dt = env.unwrapped.config.sim.control_dt_s
+    env.close()
+    return stream, dt
+
+
+def _turn(xy: np.ndarray) -> np.ndarray:
+    c, s = math.cos(THETA_RAD), math.sin(THETA_RAD)
+    return np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
+
+
+def _moved_scene(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The same observation of the scene turned by THETA_RAD and moved by SHIFT_M."""
+    out = {k: v.copy() for k, v in obs.items()}
+    for key in ("drone_position_m", "rover_position_m"):  # positions in the world frame
+        if key in out:
+            out[key][:2] = _turn(out[key][:2]) + SHIFT_M
+    if "rover_gps_position_m" in out and obs["rover_gps_age_s"][0] < 60:
+        out["rover_gps_position_m"] = _turn(out["rover_gps_position_m"]) + SHIFT_M
+    for key in ("drone_velocity_mps", "rover_velocity_mps", "relative_position_m",
+                "relative_velocity_mps", "tag_position_m"):  # world-frame differences
+        if key in out:
+            out[key][:2] = _turn(out[key][:2])
+    turned = Rotation.from_euler("z", THETA_RAD) * Rotation.from_quat(obs["drone_quaternion_xyzw"])
+    out["drone_quaternion_xyzw"] = turned.as_quat()
+    for key in ("tag_yaw_rad", "rover_yaw_rad"):
+        if key in out and (key != "tag_yaw_rad" or obs["tag_visible"][0] > 0.5):
+            out[key] = np.array([(obs[key][0] + THETA_RAD + math.pi) % (2 * math.pi) - math.pi])
+    return out
+
+
+@pytest.mark.parametrize("obs_mode", ["sensors", "state"])
+def test_turning_and_moving_the_whole_scene_leaves_the_learner_observation_unchanged(obs_mode):
+    stream, dt = _stream(obs_mode)
+    assert sum(o.get("tag_visible", [1.0])[0] for o in stream) > 50  # the memory is exercised
+    here = LearnerFeatures(obs_mode, dt)
+    there = LearnerFeatures(obs_mode, dt, home_xy_m=tuple(SHIFT_M))
+    largest_raw_change = 0.0
+    for obs in stream:
+        moved = _moved_scene(obs)
+        largest_raw_change = max(largest_raw_change, float(np.max(np.abs(
+            moved["drone_position_m"] - obs["drone_position_m"]))))
+        a, b = here(obs), there(moved)
+        for key in a:
+            np.testing.assert_allclose(a[key], b[key], atol=2e-4, err_msg=key)
+    assert largest_raw_change > 5.0  # the raw observation did change
+
+
+def test_heading_frame_in_closed_form():
+    """A drone yawed 90 deg left sees a rover east of it on its right (-y)."""
+    space = learner_observation_space("state")
+    obs = {k: np.zeros(b.shape) for k, b in
+           gym.make("MovingPadLanding-v0", obs_mode="state").observation_space.items()}
+    obs["drone_quaternion_xyzw"] = Rotation.from_euler("z", math.pi / 2).as_quat()
+    obs["drone_position_m"] = np.array([2.0, 0.0, 3.0])
+    obs["relative_position_m"] = np.array([4.0, 0.0, -3.0])
+    obs["rover_yaw_rad"] = np.array([math.pi / 2])
+    features = LearnerFeatures("state", 0.05)(obs)
+    assert space.contains(features)
+    np.testing.assert_allclose(features["pad_offset_m"], [0.0, -4.0, -3.0], atol=1e-6)
+    np.testing.assert_allclose(features["home_offset_m"], [0.0, 2.0, -3.0], atol=1e-6)
+    np.testing.assert_allclose(features["pad_heading"], [1.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(features["gravity_body"], [0.0, 0.0, -1.0], atol=1e-6)
+
+
+def test_tag_memory_dead_reckons_the_drones_own_motion():
+    features = LearnerFeatures("sensors", 0.1)
+    env = gym.make("MovingPadLanding-v0", obs_mode="sensors")
+    obs = {k: np.zeros(b.shape) for k, b in env.observation_space.items()}
+    env.close()
+    obs["drone_quaternion_xyzw"] = np.array([0.0, 0.0, 0.0, 1.0])
+    for key in ("rover_gps_age_s", "rover_odom_age_s", "rover_imu_age_s"):
+        obs[key] = np.array([60.0])
+    seen = {**obs, "tag_visible": np.array([1.0]), "tag_position_m": np.array([1.0, 2.0, -3.0]),
+            "tag_age_s": np.array([0.0])}
+    assert features(seen)["tag_memory_offset_m"].tolist() == [1.0, 2.0, -3.0]
+    lost = {**obs, "tag_age_s": np.array([0.1]), "drone_velocity_mps": np.array([1.0, 0, -0.5])}
+    after = [features(lost) for _ in range(3)][-1]
+    # The pad was still (one detection: no velocity), the drone flew 0.3 m east, 0.15 m down.
+    np.testing.assert_allclose(after["tag_memory_offset_m"], [0.7, 2.0, -2.85], atol=1e-6)
+    assert after["tag_offset_m"].tolist() == [0.0, 0.0, 0.0]
+    features.reset()
+    assert features(lost)["tag_memory_offset_m"].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_wrapper_batching_and_spaces():
+    env = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="sensors"))
+    assert learner_obs_mode_of(env.observation_space) == "sensors"
+    assert learner_obs_mode_of(env.unwrapped.observation_space) is None
+    raw_env = gym.make("MovingPadLanding-v0", obs_mode="sensors")
+    batched = BatchedLearnerFeatures("sensors", 0.05, n=2)
+    obs, _ = env.reset(seed=1)
+    raw, _ = raw_env.reset(seed=1)
+    rows = batched({k: np.stack([v, v]) for k, v in raw.items()}, np.array([True, True]))
+    assert env.observation_space.contains(obs)
+    for key in obs:
+        np.testing.assert_array_equal(rows[key][0], obs[key])
+        np.testing.assert_array_equal(rows[key][1], obs[key])
+    single = batched(raw, episode_start=True)
+    for key in obs:
+        np.testing.assert_array_equal(single[key], obs[key])
+    env.close()
+    raw_env.close()
+
+
+def test_wrong_modes_are_refused():
+    with pytest.raises(ValueError, match="obs_mode 'sensors' or 'state'.*'rgb'"):
+        learner_observation_space("rgb")
+    with pytest.raises(ValueError, match="control_dt_s"):
+        LearnerFeatures("sensors", 0.0)

@@ -1,0 +1,362 @@
+"""A frame-invariant observation for learning agents.
+
+The env's observations are in the ENU world frame, with the drone's position measured from
+its home point. An MLP reading them sees a rover that starts at (-5, 5) instead of (5, 5)
+as a new world. :class:`LearnerObservation` re-expresses what the wrapped observation
+already carries relative to the drone and rotated into its **heading frame** (x along the
+drone's estimated yaw, y to its left, z up), so translating and rotating the whole scene
+about a vertical axis (home, rover, wind) leaves it unchanged. Nothing is added from the
+simulator: every feature is a function of the observations seen so far in the episode.
+
+It works on ``sensors`` observations (what the onboard stack has) and on ``state``
+observations (privileged truth). ``sensors`` features (heading frame, SI units):
+
+===============================  =====  ======================================================
+key                              shape  meaning
+===============================  =====  ======================================================
+home_offset_m                    3      home minus the drone's estimated position (z: -height)
+drone_velocity_mps               3      the drone's estimated velocity
+gravity_body                     3      unit "down" vector in the body frame (FLU): the tilt
+drone_angular_velocity_radps     3      body rates (FLU), as observed
+autopilot_armed, autopilot_mode  1, 5   as observed
+battery_soc                      1      as observed
+rover_gps_offset_m               2      newest rover GPS fix minus the drone (0: never fixed)
+rover_gps_fit_offset_m           2      a line fitted to the fixes of the last
+                                        ``gps_window_s``, at the current time, minus the drone
+rover_gps_velocity_mps           2      that line's slope (0 until it has 3 fixes)
+rover_gps_age_s, rover_gps_new   1, 1   age clipped to ``max_age_s``; new-fix flag
+rover_odom_velocity_mps          2      wheel odometry in the rover's body frame, as observed
+rover_odom_age_s                 1      clipped to ``max_age_s``
+rover_imu_yaw_rate_radps         1      as observed
+rover_imu_age_s                  1      clipped to ``max_age_s``
+tag_visible, tag_ids_seen        1, 3   as observed
+tag_offset_m                     3      bundle minus drone (0 while the tag is not detected)
+tag_heading                      2      cos, sin of the bundle yaw minus the drone yaw
+tag_age_s                        1      clipped to ``max_age_s``
+tag_pixel_center_px              2      as observed (the camera is body-fixed)
+tag_reprojection_error_px        1      as observed
+tag_memory_offset_m              3      the last detected offset, dead-reckoned since with
+                                        the drone's velocity and ``pad_velocity_mps``
+pad_velocity_mps                 2      the pad's velocity from successive detections (drone
+                                        velocity plus the offset's rate of change, smoothed
+                                        by an EMA), held while the tag is out of view
+===============================  =====  ======================================================
+
+``state`` features: ``home_offset_m``, ``drone_velocity_mps``, ``gravity_body``,
+``drone_angular_velocity_radps``, the autopilot status and battery as above, and
+``pad_offset_m`` (3, landing point minus drone), ``pad_relative_velocity_mps`` (3),
+``pad_velocity_mps`` (2), ``pad_heading`` (2, cos and sin of the rover yaw minus the drone
+yaw) and ``rover_yaw_rate_radps`` (1).
+
+The memory features make the wrapper stateful: :meth:`LearnerFeatures.reset` starts an
+episode. Policies that see raw observations (``uav-land evaluate --policy ppo:PATH``) keep
+one :class:`LearnerFeatures` per batch slot through :class:`BatchedLearnerFeatures`::
+
+    env = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="sensors"))
+    obs, info = env.reset(seed=0)   # obs["tag_offset_m"] is in the drone's heading frame
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+LEARNER_OBS_MODES = ("sensors", "state")
+MAX_AGE_S = 10.0  # ages are clipped here: "10 s or more" is as stale as "never"
+GPS_WINDOW_S = 3.0  # rover GPS fixes fitted by a line (1.2 m fixes at 10 Hz: ~0.25 m/s slope)
+PAD_VELOCITY_EMA = 0.15  # the reference system's smoothing of the tag velocity
+PAD_VELOCITY_MAX_GAP_S = 0.5  # detections further apart do not make a velocity sample
+_BIG = 1.0e4
+
+_COMMON = {
+    "home_offset_m": 3,
+    "drone_velocity_mps": 3,
+    "gravity_body": 3,
+    "drone_angular_velocity_radps": 3,
+    "autopilot_armed": 1,
+    "autopilot_mode": 5,
+    "battery_soc": 1,
+}
+LEARNER_LAYOUTS: dict[str, dict[str, int]] = {
+    "sensors": {
+        **_COMMON,
+        "rover_gps_offset_m": 2,
+        "rover_gps_fit_offset_m": 2,
+        "rover_gps_velocity_mps": 2,
+        "rover_gps_age_s": 1,
+        "rover_gps_new": 1,
+        "rover_odom_velocity_mps": 2,
+        "rover_odom_age_s": 1,
+        "rover_imu_yaw_rate_radps": 1,
+        "rover_imu_age_s": 1,
+        "tag_visible": 1,
+        "tag_ids_seen": 3,
+        "tag_offset_m": 3,
+        "tag_heading": 2,
+        "tag_age_s": 1,
+        "tag_pixel_center_px": 2,
+        "tag_reprojection_error_px": 1,
+        "tag_memory_offset_m": 3,
+        "pad_velocity_mps": 2,
+    },
+    "state": {
+        **_COMMON,
+        "pad_offset_m": 3,
+        "pad_relative_velocity_mps": 3,
+        "pad_velocity_mps": 2,
+        "pad_heading": 2,
+        "rover_yaw_rate_radps": 1,
+    },
+}
+
+
+def learner_observation_space(obs_mode: str) -> spaces.Dict:
+    """The ``Dict`` space of the learner observation built from ``obs_mode`` observations."""
+    if obs_mode not in LEARNER_LAYOUTS:
+        raise ValueError(f"the learner observation is built from obs_mode 'sensors' or "
+                         f"'state'; got obs_mode={obs_mode!r}")
+    return spaces.Dict({
+        key: spaces.Box(-_BIG, _BIG, (size,), dtype=np.float32)
+        for key, size in LEARNER_LAYOUTS[obs_mode].items()
+    })
+
+
+def learner_obs_mode_of(space: gym.spaces.Space) -> str | None:
+    """``"sensors"`` or ``"state"`` if ``space`` is that mode's learner space, else None."""
+    keys = set(getattr(space, "spaces", None) or {})
+    return next((mode for mode, layout in LEARNER_LAYOUTS.items() if set(layout) == keys), None)
+
+
+def _heading(c: float, s: float, x: float, y: float) -> tuple[float, float]:
+    """World (x, y) rotated into the heading frame of yaw (cos c, sin s)."""
+    return c * x + s * y, -s * x + c * y
+
+
+def _yaw_and_down(q: Sequence[float]) -> tuple[float, tuple[float, float, float]]:
+    """Yaw of an FLU->ENU quaternion (x, y, z, w) and world "down" in the body frame."""
+    x, y, z, w = (float(v) for v in q)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    # Third row of the body->world rotation is world-up in body coordinates.
+    down = (-2.0 * (x * z - w * y), -2.0 * (y * z + w * x), -(1.0 - 2.0 * (x * x + y * y)))
+    return yaw, down
+
+
+def _age(value: Any) -> float:
+    return min(float(value[0]), MAX_AGE_S)
+
+
+class LearnerFeatures:
+    """The learner observation of one episode stream (one env, or one batch slot).
+
+    Args:
+        obs_mode: the wrapped observations' mode, ``"sensors"`` or ``"state"``.
+        control_dt_s: the env's control step (``config.sim.control_dt_s``), for the memory.
+        home_xy_m: the home point in the observations' world frame (the env's is the origin).
+    """
+
+    def __init__(self, obs_mode: str, control_dt_s: float,
+                 home_xy_m: tuple[float, float] = (0.0, 0.0)) -> None:
+        self.space = learner_observation_space(obs_mode)
+        if not (isinstance(control_dt_s, int | float) and control_dt_s > 0):
+            raise ValueError(f"control_dt_s must be a positive number, got {control_dt_s!r}")
+        self.obs_mode = obs_mode
+        self.control_dt_s = float(control_dt_s)
+        self.home_xy_m = (float(home_xy_m[0]), float(home_xy_m[1]))
+        self._slices: dict[str, slice] = {}
+        offset = 0
+        for key, size in LEARNER_LAYOUTS[obs_mode].items():
+            self._slices[key] = slice(offset, offset + size)
+            offset += size
+        self.size = offset
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the episode: call before its first observation."""
+        self._time_s = 0.0
+        self._started = False
+        self._gps_fixes: deque[tuple[float, float, float]] = deque()  # time, x, y
+        self._last_fix_time_s: float | None = None
+        self._memory_xyz: list[float] | None = None  # world-frame offset, dead-reckoned
+        self._last_detection: tuple[float, float, float] | None = None  # time, x, y
+        self._pad_velocity = [0.0, 0.0]  # world frame
+
+    def __call__(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """The learner observation for the next raw observation of the episode."""
+        if self._started:
+            self._time_s += self.control_dt_s
+        self._started = True
+        values = self._sensors(obs) if self.obs_mode == "sensors" else self._state(obs)
+        buffer = np.asarray(values, dtype=np.float32)
+        return {key: buffer[part] for key, part in self._slices.items()}
+
+    # ------------------------------------------------------------------ parts
+    def _drone(self, obs: Mapping[str, Any]) -> tuple[list[float], float, float, float]:
+        """The common features, and the drone's yaw with its cosine and sine."""
+        yaw, down = _yaw_and_down(obs["drone_quaternion_xyzw"])
+        c, s = math.cos(yaw), math.sin(yaw)
+        px, py, pz = (float(v) for v in obs["drone_position_m"])
+        vx, vy, vz = (float(v) for v in obs["drone_velocity_mps"])
+        home = _heading(c, s, self.home_xy_m[0] - px, self.home_xy_m[1] - py)
+        values = [*home, -pz, *_heading(c, s, vx, vy), vz, *down,
+                  *(float(v) for v in obs["drone_angular_velocity_radps"]),
+                  float(obs["autopilot_armed"][0]), *(float(v) for v in obs["autopilot_mode"]),
+                  float(obs["battery_soc"][0])]
+        return values, yaw, c, s
+
+    def _state(self, obs: Mapping[str, Any]) -> list[float]:
+        values, yaw, c, s = self._drone(obs)
+        rx, ry, rz = (float(v) for v in obs["relative_position_m"])
+        wx, wy, wz = (float(v) for v in obs["relative_velocity_mps"])
+        ux, uy = (float(v) for v in obs["rover_velocity_mps"][:2])
+        heading = float(obs["rover_yaw_rad"][0]) - yaw
+        values += [*_heading(c, s, rx, ry), rz, *_heading(c, s, wx, wy), wz,
+                   *_heading(c, s, ux, uy), math.cos(heading), math.sin(heading),
+                   float(obs["rover_yaw_rate_radps"][0])]
+        return values
+
+    def _sensors(self, obs: Mapping[str, Any]) -> list[float]:
+        values, yaw, c, s = self._drone(obs)
+        t = self._time_s
+        px, py = float(obs["drone_position_m"][0]), float(obs["drone_position_m"][1])
+        vx, vy = float(obs["drone_velocity_mps"][0]), float(obs["drone_velocity_mps"][1])
+        dt = self.control_dt_s
+
+        # ---- rover GPS: newest fix, and a line through the fixes of the last window
+        gps_age = float(obs["rover_gps_age_s"][0])
+        if gps_age < MAX_AGE_S:
+            fix_time = t - gps_age
+            if self._last_fix_time_s is None or fix_time > self._last_fix_time_s + 1e-6:
+                gx, gy = (float(v) for v in obs["rover_gps_position_m"])
+                self._gps_fixes.append((fix_time, gx, gy))
+                self._last_fix_time_s = fix_time
+        while self._gps_fixes and self._gps_fixes[0][0] < t - GPS_WINDOW_S:
+            self._gps_fixes.popleft()
+        if gps_age < MAX_AGE_S:
+            gx, gy = (float(v) for v in obs["rover_gps_position_m"])
+            gps_offset = _heading(c, s, gx - px, gy - py)
+        else:
+            gps_offset = (0.0, 0.0)
+        fit_offset, fit_velocity = self._gps_fit(t, px, py, c, s)
+        values += [*gps_offset, *fit_offset, *fit_velocity, _age(obs["rover_gps_age_s"]),
+                   float(obs["rover_gps_new"][0]),
+                   *(float(v) for v in obs["rover_odom_velocity_mps"]),
+                   _age(obs["rover_odom_age_s"]), float(obs["rover_imu_yaw_rate_radps"][0]),
+                   _age(obs["rover_imu_age_s"])]
+
+        # ---- tag: this step's detection, and the memory of the last one
+        detected = float(obs["tag_visible"][0]) > 0.5 and float(obs["tag_age_s"][0]) <= 1e-6
+        tx, ty, tz = (float(v) for v in obs["tag_position_m"])
+        if detected:
+            if self._last_detection is not None:
+                gap = t - self._last_detection[0]
+                if 0.0 < gap <= PAD_VELOCITY_MAX_GAP_S:
+                    sample = (vx + (tx - self._last_detection[1]) / gap,
+                              vy + (ty - self._last_detection[2]) / gap)
+                    for i in (0, 1):
+                        self._pad_velocity[i] += PAD_VELOCITY_EMA * (
+                            sample[i] - self._pad_velocity[i])
+            self._last_detection = (t, tx, ty)
+            self._memory_xyz = [tx, ty, tz]
+        elif self._memory_xyz is not None:
+            self._memory_xyz[0] += (self._pad_velocity[0] - vx) * dt
+            self._memory_xyz[1] += (self._pad_velocity[1] - vy) * dt
+            self._memory_xyz[2] -= float(obs["drone_velocity_mps"][2]) * dt
+        if detected:
+            tag_yaw = float(obs["tag_yaw_rad"][0]) - yaw
+            tag_heading = (math.cos(tag_yaw), math.sin(tag_yaw))
+            tag_offset = (*_heading(c, s, tx, ty), tz)
+        else:
+            tag_heading, tag_offset = (0.0, 0.0), (0.0, 0.0, 0.0)
+        memory = (0.0, 0.0, 0.0) if self._memory_xyz is None else (
+            *_heading(c, s, self._memory_xyz[0], self._memory_xyz[1]), self._memory_xyz[2])
+        values += [float(obs["tag_visible"][0]), *(float(v) for v in obs["tag_ids_seen"]),
+                   *tag_offset, *tag_heading, _age(obs["tag_age_s"]),
+                   *(float(v) for v in obs["tag_pixel_center_px"]),
+                   float(obs["tag_reprojection_error_px"][0]), *memory,
+                   *_heading(c, s, *self._pad_velocity)]
+        return values
+
+    def _gps_fit(self, t: float, px: float, py: float, c: float,
+                 s: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Least-squares line through the windowed fixes: (offset now, velocity), heading."""
+        n = len(self._gps_fixes)
+        if n == 0:
+            return (0.0, 0.0), (0.0, 0.0)
+        times = [f[0] for f in self._gps_fixes]
+        mean_t = sum(times) / n
+        mean_x = sum(f[1] for f in self._gps_fixes) / n
+        mean_y = sum(f[2] for f in self._gps_fixes) / n
+        velocity = (0.0, 0.0)
+        if n >= 3:
+            spread = sum((ti - mean_t) ** 2 for ti in times)
+            if spread > 1e-9:
+                velocity = (
+                    sum((f[0] - mean_t) * (f[1] - mean_x) for f in self._gps_fixes) / spread,
+                    sum((f[0] - mean_t) * (f[2] - mean_y) for f in self._gps_fixes) / spread,
+                )
+        x_now = mean_x + velocity[0] * (t - mean_t)
+        y_now = mean_y + velocity[1] * (t - mean_t)
+        return _heading(c, s, x_now - px, y_now - py), _heading(c, s, *velocity)
+
+
+class BatchedLearnerFeatures:
+    """One :class:`LearnerFeatures` per batch slot, for policies fed raw observations.
+
+    ``features(obs, episode_start)`` takes a single observation (a dict of 1-D arrays) or a
+    batch (a dict of ``(n, ...)`` arrays) and returns the learner observation in the same
+    form; slot ``i`` is reset where ``episode_start[i]`` is true (``None``: no reset).
+    """
+
+    def __init__(self, obs_mode: str, control_dt_s: float, n: int = 1) -> None:
+        self.obs_mode, self.control_dt_s = obs_mode, control_dt_s
+        self.slots = [LearnerFeatures(obs_mode, control_dt_s) for _ in range(n)]
+        self.space = self.slots[0].space
+
+    def __call__(self, obs: Mapping[str, np.ndarray],
+                 episode_start: Any = None) -> dict[str, np.ndarray]:
+        batched = np.ndim(obs["battery_soc"]) == 2  # a key of both modes
+        n = obs["battery_soc"].shape[0] if batched else 1
+        while len(self.slots) < n:
+            self.slots.append(LearnerFeatures(self.obs_mode, self.control_dt_s))
+        starts = (np.zeros(n, dtype=bool) if episode_start is None
+                  else np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,)))
+        rows = []
+        for i in range(n):
+            if starts[i]:
+                self.slots[i].reset()
+            rows.append(self.slots[i]({k: v[i] for k, v in obs.items()} if batched else obs))
+        if not batched:
+            return rows[0]
+        return {key: np.stack([row[key] for row in rows]) for key in rows[0]}
+
+
+class LearnerObservation(gym.Wrapper):
+    """Gives the learner observation (module docstring) instead of the env's own.
+
+    The wrapped env must have ``obs_mode`` ``"sensors"`` or ``"state"``; the learner
+    observation of ``state`` is for state-based RL and debugging (it reads truth).
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        obs_mode = getattr(env.unwrapped, "obs_mode", None)
+        if obs_mode not in LEARNER_OBS_MODES:
+            raise ValueError(f"LearnerObservation wraps an env with obs_mode 'sensors' or "
+                             f"'state'; this env has obs_mode={obs_mode!r}")
+        self.features = LearnerFeatures(obs_mode, env.unwrapped.config.sim.control_dt_s)
+        self.observation_space = self.features.space
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.features.reset()
+        return self.features(obs), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self.features(obs), reward, terminated, truncated, info
