@@ -1,0 +1,123 @@
+"""DAgger from the reference policy: config checks, allocation, the fit, a tiny run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines.imitate import IMITATION_SEED_BASE, Student, _allocate, imitate  # noqa: E402
+from baselines.imitation_config import (  # noqa: E402
+    MixtureComponent,
+    load_imitation_config,
+)
+
+TINY = """
+obs_mode: {obs_mode}
+student:
+  net_arch: [16]
+  norm_obs_keys: [home_offset_m, drone_velocity_mps]
+dagger:
+  iterations: 2
+  episodes_per_iteration: 2
+  teacher_share: [1.0, 0.0]
+  epochs: 2
+  batch_size: 64
+  max_episode_steps: 40
+curriculum:
+  advance_at_success: 0.0
+  levels:
+    - - {{scenario: seed_straight}}
+    - - {{name: fast, scenario: seed_straight, overrides: {{rover.speed_mps: 1.0}}}}
+selection:
+  scenarios: [seed_straight]
+  episodes_per_scenario: 1
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "imitate.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_tiny_run_writes_a_student_and_its_history(tmp_path: Path) -> None:
+    config = _write(tmp_path, TINY.format(obs_mode="sensors"))
+    out = tmp_path / "out"
+    model = imitate(config, out, progress=False, command="test")
+    assert model == out / "model.zip" and model.is_file()
+    assert (out / "vecnormalize.pkl").is_file() and (out / "final" / "model.zip").is_file()
+    assert (out / "imitation_curve.png").is_file()
+    record = json.loads((out / "imitate.json").read_text())
+    first, second = record["history"]
+    # Every episode is truncated at 40 steps and every step is labelled.
+    assert first["samples"] == 80 and second["samples"] == 160
+    assert record["labelled_env_steps"] == 160
+    # The first iteration is the teacher's (share 1.0): no measured student success, so no
+    # advance even at advance_at_success 0; the second is the student's, measured: advance.
+    assert not first["advanced"] and first["student_success"] is None
+    assert second["advanced"] and second["student_success"] is not None
+    assert set(second["student_outcomes"]) == {"seed_straight"}
+    assert record["selected_iteration"] in (0, 1)
+    assert set(first["selection"]["scenarios"]) == {"seed_straight"}
+
+
+def test_the_fit_learns_a_label_the_observation_determines(tmp_path: Path) -> None:
+    config = load_imitation_config(_write(tmp_path, TINY.format(obs_mode="state")))
+    student = Student(config, seed=0)
+    rng = np.random.default_rng(0)
+    n = 2048
+    obs = {key: rng.normal(size=(n, *space.shape)).astype(np.float32)
+           for key, space in student.model.observation_space.spaces.items()}
+    labels = np.stack([0.5 * obs["pad_offset_m"][:, 0], -0.3 * obs["pad_offset_m"][:, 1],
+                       0.2 * obs["home_offset_m"][:, 2], np.zeros(n)], axis=1)
+    student.update_statistics(obs)
+    first = student.fit(obs, labels, rng)
+    for _ in range(30):
+        last = student.fit(obs, labels, rng)
+    student.close()
+    assert last < 0.1 * first
+
+
+def test_practice_goes_where_the_student_fails() -> None:
+    good = MixtureComponent("good", "seed_straight", {}, 1.0, 0)
+    bad = MixtureComponent("bad", "circle", {}, 1.0, 0)
+    picks = _allocate([good, bad], {"good": 0.0, "bad": 1.0}, 6000,
+                      np.random.default_rng(0))
+    share = sum(p.name == "bad" for p in picks) / len(picks)
+    assert share == pytest.approx(1.1 / 1.2, abs=0.02)
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("obs_mode: rgb\n", "obs_mode must be one of"),
+    (TINY.format(obs_mode="sensors").replace("net_arch: [16]", "net_arch: [16]\n  wings: 2"),
+     r"student: unknown key\(s\) \['wings'\]"),
+    (TINY.format(obs_mode="sensors").replace("scenario: seed_straight}", "scenario: nope}", 1),
+     r"levels\[0\]\[0\].*nope"),
+    (TINY.format(obs_mode="state"), "norm_obs_keys.*not in the state learner"),
+    (TINY.format(obs_mode="sensors").replace("iterations: 2", "iterations: 0"),
+     r"dagger.iterations must be an integer in \[1"),
+    (TINY.format(obs_mode="sensors").replace("[1.0, 0.0]", "[1.5]"),
+     r"teacher_share\[0\]"),
+    ("obs_mode: sensors\n: [\n", "not valid YAML"),
+])
+def test_bad_configs_name_the_problem(tmp_path: Path, text: str, message: str) -> None:
+    if "state" in text and "norm_obs_keys" in message:
+        text = text.replace("[home_offset_m, drone_velocity_mps]", "[tag_offset_m]")
+    with pytest.raises(ValueError, match=message):
+        load_imitation_config(_write(tmp_path, text))
+
+
+def test_missing_file_and_init_model_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="does not exist"):
+        load_imitation_config(tmp_path / "none.yaml")
+    with pytest.raises(ValueError, match="init_model is not supported"):
+        imitate(tmp_path / "none.yaml", tmp_path / "out", init_model="x")
+
+
+def test_training_seeds_are_not_the_protocols() -> None:
+    assert IMITATION_SEED_BASE > 100_000
