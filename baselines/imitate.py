@@ -115,16 +115,24 @@ class Student:
 
     def fit(self, observations: dict[str, np.ndarray], labels: np.ndarray,
             rng: np.random.Generator) -> float:
-        """Fit the action mean to ``labels`` (physical units); the last epoch's mean loss."""
+        """Fit the action mean to ``labels`` (physical units); the last epoch's mean loss.
+
+        ``epochs`` passes over the data, or more when that is fewer than
+        ``min_gradient_steps`` batches (early iterations have little data).
+        """
+        import math
+
         import torch
 
         normalised = self.holder.normalize_obs(observations)
         obs_t = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in normalised.items()}
         act_t = torch.as_tensor(labels, dtype=torch.float32)
         n, size = len(act_t), self.config.batch_size
+        epochs = max(self.config.epochs,
+                     math.ceil(self.config.min_gradient_steps / math.ceil(n / size)))
         self.policy.set_training_mode(True)
         mean_loss = 0.0
-        for _ in range(self.config.epochs):
+        for _ in range(epochs):
             order = torch.as_tensor(rng.permutation(n))
             total = 0.0
             for start in range(0, n, size):

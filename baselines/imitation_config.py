@@ -16,7 +16,8 @@ policy (:mod:`baselines.imitate`). Its sections::
       iterations: 12
       episodes_per_iteration: 120
       teacher_share: [1.0, 0.5, 0.0]   # by iterations since a component became active
-      epochs: 6
+      epochs: 4                    # passes over all data so far, per iteration ...
+      min_gradient_steps: 3000     # ... or at least this many batches
       batch_size: 1024
       learning_rate: 1.0e-3
       max_episode_steps: 2400
@@ -49,8 +50,8 @@ from uav_land_env.wrappers import LEARNER_LAYOUTS
 _SECTIONS = {"obs_mode", "tag_source", "student", "dagger", "curriculum", "selection",
              "description"}
 _STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma"}
-_DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs", "batch_size",
-           "learning_rate", "max_episode_steps"}
+_DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
+           "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps"}
 _CURRICULUM = {"advance_at_success", "max_iterations_per_level", "levels"}
 _SELECTION = {"scenarios", "episodes_per_scenario"}
 _COMPONENT = {"scenario", "overrides", "weight", "name"}
@@ -84,6 +85,7 @@ class ImitationConfig:
     episodes_per_iteration: int
     teacher_share: tuple[float, ...]
     epochs: int
+    min_gradient_steps: int
     batch_size: int
     learning_rate: float
     max_episode_steps: int
@@ -217,6 +219,9 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         teacher_share=share,
         epochs=_number(f"{path}: dagger.epochs", dagger.get("epochs", 6), 1, 10_000,
                        integer=True),
+        min_gradient_steps=_number(f"{path}: dagger.min_gradient_steps",
+                                   dagger.get("min_gradient_steps", 0), 0, 10_000_000,
+                                   integer=True),
         batch_size=_number(f"{path}: dagger.batch_size", dagger.get("batch_size", 1024), 1,
                            10_000_000, integer=True),
         learning_rate=_number(f"{path}: dagger.learning_rate",

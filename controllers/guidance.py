@@ -58,6 +58,8 @@ class GuidanceConfig:
     chase_max_speed_mps: float = 11.0
     chase_prediction_max_s: float = 2.0
     descent_rate_mps: float = 0.3
+    descent_rate_per_m: float = 0.0
+    max_descent_rate_mps: float = 1.0
     touchdown_speed_mps: float = 0.3
     touchdown_height_m: float = 0.2
     touchdown_height_margin_m: float = 0.1
@@ -87,9 +89,10 @@ class GuidanceConfig:
                      "contact_press_speed_mps"):
             check_positive(f"guidance.{name}", getattr(self, name))
         for name in ("chase_prediction_max_s", "touchdown_height_margin_m", "lookahead_gain",
-                     "correction_speed_per_m",
+                     "correction_speed_per_m", "descent_rate_per_m",
                      "funnel_slope", "yaw_rate_limit_radps", "yaw_moving_speed_mps"):
             check_range(f"guidance.{name}", getattr(self, name), 0.0, 100.0)
+        check_range("guidance.max_descent_rate_mps", self.max_descent_rate_mps, 0.0, 10.0)
         check_range("guidance.lookahead_fov_fraction", self.lookahead_fov_fraction, 0.0, 1.0)
 
 
@@ -153,7 +156,10 @@ def descent_velocity_mps(
     """
     inside = error_m < allowed_error_m(config, height_m)
     gate_m = config.touchdown_height_m + config.touchdown_height_margin_m
-    descend = -config.descent_rate_mps if inside else 0.0
+    # Faster high up where the funnel is wide, never slower than descent_rate_mps.
+    faster = config.descent_rate_mps + config.descent_rate_per_m * max(height_m - gate_m, 0.0)
+    rate = max(config.descent_rate_mps, min(faster, config.max_descent_rate_mps))
+    descend = -rate if inside else 0.0
     # Near the gate, hold it (climbing back if the descent overshot it); the feet must not
     # brush the pad before the touchdown is committed.
     if height_m >= gate_m - 1e-9:  # tolerance: 0.2 + 0.1 is 0.30000000000000004

@@ -254,3 +254,19 @@ def test_config_rejects_non_positive_values(field: str, value: float) -> None:
 def test_config_rejects_out_of_range_values(field: str, value: float, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         GuidanceConfig(**{field: value})
+
+
+def test_descent_rate_grows_with_height_up_to_its_cap_and_never_below_the_base():
+    g = GuidanceConfig(descent_rate_mps=0.3, descent_rate_per_m=0.4, max_descent_rate_mps=1.0)
+    gate = g.touchdown_height_m + g.touchdown_height_margin_m
+    assert descent_velocity_mps(g, 0.0, gate + 1.0) == (pytest.approx(-0.7), True)
+    assert descent_velocity_mps(g, 0.0, gate + 5.0) == (pytest.approx(-1.0), True)
+    assert descent_velocity_mps(g, 0.0, gate) == (pytest.approx(-0.3), True)
+    # Outside the funnel it holds, however high.
+    assert descent_velocity_mps(g, 5.0, gate + 1.0) == (0.0, False)
+    # A cap below the base rate never slows the base descent.
+    slow_cap = GuidanceConfig(descent_rate_mps=0.3, descent_rate_per_m=0.4,
+                              max_descent_rate_mps=0.1)
+    assert descent_velocity_mps(slow_cap, 0.0, gate + 1.0) == (pytest.approx(-0.3), True)
+    # The default (no per-metre term) is the reference's constant 0.3 m/s.
+    assert descent_velocity_mps(GuidanceConfig(), 0.0, gate + 3.0) == (pytest.approx(-0.3), True)

@@ -28,6 +28,8 @@ dagger:
   # episodes, half of the next, then the student flies (the teacher still labels).
   teacher_share: [1.0, 0.5, 0.0]
   epochs: 4
+  # Early iterations have little data: fit at least this many batches each time.
+  min_gradient_steps: 3000
   batch_size: 1024
   learning_rate: 1.0e-3
   max_episode_steps: 2400
