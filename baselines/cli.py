@@ -3,7 +3,8 @@
 Subcommands:
   evaluate    run the evaluation protocol (default: the reference MPC policy on
               seed_straight, 5 episodes), print a table, write JSON/CSV/Markdown
-  train       PPO with stable-baselines3 from a configs/ppo/*.yaml file
+  train       PPO with stable-baselines3 from a hyperparameter file (configs/ppo/AGENT/*.yaml)
+  reproduce   run a shipped agent's recipe (configs/ppo/AGENT/recipe.yaml) part by part
   compare     evaluation files in, one Markdown/CSV table and a chart out
   plots       the five reference plots of one logged episode (trajectory, velocity
               tracking, landing funnel, filter performance, tracking errors)
@@ -153,6 +154,15 @@ def build_parser() -> argparse.ArgumentParser:
     add_distill_arguments(p_distill)
     p_distill.set_defaults(func=lambda args: run_distill(
         args, "uav-land distill " + " ".join(sys.argv[2:])))
+    from baselines.recipes import add_reproduce_arguments, run_reproduce
+
+    p_reproduce = sub.add_parser(
+        "reproduce", help="train a shipped agent again from its recipe",
+        description="Run the parts of a shipped agent's recipe (configs/ppo/AGENT/) in "
+                    "order, each starting from the previous part's model; the result goes "
+                    "to --out (default runs/reproduce/AGENT).")
+    add_reproduce_arguments(p_reproduce)
+    p_reproduce.set_defaults(func=run_reproduce)
     p_compare = sub.add_parser("compare", help="one table and chart from evaluation files")
     add_compare_arguments(p_compare)
     p_compare.set_defaults(func=run_compare)

@@ -11,11 +11,12 @@ used for the labels and never reaches it, so the result runs anywhere a sensors 
 does (``uav-land evaluate --policy ppo:OUT``).
 
 The student is an SB3 PPO model built from a ``sensors`` hyperparameter file
-(``configs/ppo/*.yaml``: network, normalisation keys, env settings of its last
-curriculum stage), so ``uav-land train --init-model OUT`` can fine-tune it with PPO.
+(network, normalisation keys, env settings of its last curriculum stage, and the learner
+observation if ``env_kwargs.learner_observation`` is on), so
+``uav-land train --init-model OUT`` can fine-tune it with PPO.
 
     uav-land distill --teacher results/models/ppo_state \\
-        --config configs/ppo/ppo_sensors_distill.yaml --out runs/ppo_sensors_distill
+        --config configs/ppo/ppo_sensors/student.yaml --out runs/student
 
 Writes ``model.zip``, ``vecnormalize.pkl`` and ``distill.json`` (command, settings and,
 per iteration, samples, episodes and the student's outcomes) into ``--out``.
@@ -35,16 +36,10 @@ from typing import Any
 import numpy as np
 
 from baselines.arguments import positive_int
-from baselines.ppo_config import load_hyperparameters
-from baselines.train import (
-    RL_EXTRA_HINT,
-    TRAIN_SEED_BASE,
-    _make_env,
-    _normalized,
-    _ppo_kwargs,
-    _stage_env_kwargs,
-    load_ppo_policy,
-)
+from baselines.normalization import normalized
+from baselines.policy_loading import load_ppo_policy
+from baselines.ppo_config import load_hyperparameters, ppo_kwargs
+from baselines.training_envs import RL_EXTRA_HINT, TRAIN_SEED_BASE, make_env, stage_env_kwargs
 from uav_land_env.observations import ObservationPacker
 
 #: Episodes are seeded from here on: never the protocol's seeds (0, 1, ...) nor PPO's.
@@ -79,7 +74,7 @@ def distill(
         raise ImportError(RL_EXTRA_HINT) from error
     wall_start = time.perf_counter()
     hp = load_hyperparameters(config_path)
-    env_kwargs = _stage_env_kwargs(hp, hp["curriculum"][-1])
+    env_kwargs = stage_env_kwargs(hp, hp["curriculum"][-1])
     if env_kwargs["obs_mode"] != "sensors":
         raise ValueError(f"{config_path}: the student is a sensors policy; env_kwargs.obs_mode "
                          f"is {env_kwargs['obs_mode']!r}")
@@ -87,18 +82,19 @@ def distill(
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    env = _make_env(env_kwargs)
+    env = make_env(env_kwargs)
     inner = env.unwrapped
     state_space = ObservationPacker("state").space
     teacher_policy = load_ppo_policy(
-        teacher, SimpleNamespace(observation_space=state_space, action_space=env.action_space))
+        teacher, SimpleNamespace(observation_space=state_space, action_space=env.action_space,
+                                 unwrapped=inner))
     if teacher_policy.obs_mode != "state":
         raise ValueError(f"--teacher {str(teacher)!r} is a {teacher_policy.obs_mode!r} policy; "
                          "the teacher must be a state policy")
     # The student: an untrained PPO model of the config, with VecNormalize statistics that
     # follow the dataset (updated with each iteration's observations, as in training).
-    holder = _normalized(DummyVecEnv([lambda: _make_env(env_kwargs)]), hp, training=True)
-    student = PPO(hp["policy"], holder, device="cpu", seed=seed, verbose=0, **_ppo_kwargs(hp))
+    holder = normalized(DummyVecEnv([lambda: make_env(env_kwargs)]), hp, training=True)
+    student = PPO(hp["policy"], holder, device="cpu", seed=seed, verbose=0, **ppo_kwargs(hp))
     policy = student.policy
     optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     keys = list(env.observation_space.spaces)
@@ -120,9 +116,12 @@ def distill(
                 by_teacher = bool(rng.random() < share)
                 obs, _ = env.reset(seed=DISTILL_SEED_BASE + 1_000 * seed + episode)
                 episode += 1
+                episode_start = True
                 while True:
                     label, _ = teacher_policy.predict(inner.privileged_observation(),
+                                                      episode_start=np.array([episode_start]),
                                                       deterministic=True)
+                    episode_start = False
                     label = np.clip(label, -1.0, 1.0)
                     for key in keys:
                         obs_batch[key].append(obs[key])
@@ -221,7 +220,7 @@ def add_distill_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
                              "results/models/ppo_state")
     parser.add_argument("--config", required=True,
                         help="sensors hyperparameter YAML (network, normalisation, env), e.g. "
-                             "configs/ppo/ppo_sensors_distill.yaml")
+                             "configs/ppo/ppo_sensors/student.yaml")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--iterations", type=positive_int, default=8,
                         help="DAgger iterations (default: 8)")

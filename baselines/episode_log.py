@@ -305,7 +305,7 @@ def record_episode(
     max_steps = check_max_steps(max_steps)
     obs_mode = "rgb" if video else "sensors"
     if isinstance(policy, str) and policy.startswith("ppo:"):
-        from baselines.train import ppo_observation_mode
+        from baselines.policy_loading import ppo_observation_mode
 
         if ppo_observation_mode(policy[4:]) == "state":
             if video:

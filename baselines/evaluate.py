@@ -85,7 +85,7 @@ def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec.startswith("ppo:"):
-        from baselines.train import load_ppo_policy
+        from baselines.policy_loading import load_ppo_policy
 
         # The model with its saved VecNormalize statistics and action rescaling.
         return load_ppo_policy(spec[4:], env)
@@ -154,7 +154,7 @@ def evaluate(
     seeds = episode_seeds(episodes, first_seed)
     obs_mode = getattr(policy_object, "obs_mode", "sensors")
     if isinstance(policy, str) and policy.startswith("ppo:") and policy_object is None:
-        from baselines.train import ppo_observation_mode
+        from baselines.policy_loading import ppo_observation_mode
 
         obs_mode = ppo_observation_mode(policy[4:])  # a state-based agent gets truth
     env = gym.make("MovingPadLanding-v0", scenario=scenario, obs_mode=obs_mode,

@@ -1,8 +1,24 @@
-"""Validation of the RL Zoo-style PPO hyperparameter files (``configs/ppo/*.yaml``).
+"""PPO hyperparameter files: reading (with ``base:`` inheritance) and validation.
 
-:func:`load_hyperparameters` reads one file and checks every key and value, naming the
-file, the key and what would be accepted; the training code in :mod:`baselines.train`
-only ever sees validated settings with defaults filled in.
+A hyperparameter file has RL Zoo's layout: one top-level key, the env id, holding
+``n_timesteps``, ``policy``, ``n_envs``, ``normalize``, ``policy_kwargs``, PPO's keyword
+arguments and ``env_kwargs``. This benchmark adds ``vec_env`` (``subprocess`` or
+``dummy``), ``curriculum`` (stages of scenarios by start timestep), ``eval_freq`` /
+``n_eval_episodes`` / ``eval_scenario``, ``checkpoint_freq``, ``init_log_std`` (with
+``--init-model``: reset the loaded policy's action log-std, so that a converged model
+explores a changed task again) and, in ``env_kwargs``, ``learner_observation`` (``true``:
+the policy sees :class:`uav_land_env.wrappers.LearnerObservation`'s frame-invariant
+features of the ``obs_mode`` observation; ``normalize.norm_obs_keys`` then names keys of
+that space).
+
+``base: other.yaml`` inside the env-id block (a path relative to the file) inherits that
+file's block: mappings are merged key by key, recursively; lists and scalars are replaced.
+So a file that continues another lists only what it changes (``key: null`` removes an
+optional key such as ``init_log_std``). :func:`read_hyperparameter_file` returns the file
+with its bases resolved (a plain RL Zoo file); :func:`load_hyperparameters` also checks
+every key and value, naming the file, the key and what would be accepted, and fills in
+the defaults, so the training code only ever sees validated settings. :func:`ppo_kwargs`
+turns them into ``stable_baselines3.PPO`` keyword arguments.
 """
 
 from __future__ import annotations
@@ -37,7 +53,8 @@ TOP_LEVEL_KEYS = (
     "init_log_std",
 )
 ENV_KWARGS_KEYS = ("obs_mode", "scenario", "tag_source", "action_scale", "overrides",
-                   "max_episode_steps")
+                   "max_episode_steps", "learner_observation")
+BASE_KEY = "base"
 STAGE_KEYS = ("start_timesteps", "scenario", "overrides", "max_episode_steps")
 NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "norm_obs_keys",
                   "epsilon")
@@ -66,7 +83,8 @@ def _unknown_keys(where: str, keys, allowed) -> None:
                          f"{', '.join(allowed)}")
 
 
-def _int(where: str, value: Any, low: int) -> int:
+def check_int(where: str, value: Any, low: int) -> int:
+    """``value`` as an integer >= ``low`` (integral floats such as ``1.0e6`` accepted)."""
     # YAML reads 1e6 as a string and 1.0e6 as a float: accept integral floats.
     if isinstance(value, float) and value.is_integer():
         value = int(value)
@@ -133,7 +151,7 @@ def _net_arch(where: str, value: Any) -> list[int] | dict[str, list[int]]:
     def layers(name: str, sizes: Any) -> list[int]:
         if not isinstance(sizes, list):
             raise ValueError(f"{name} must be a list of layer sizes, got {sizes!r}")
-        return [_int(f"{name}[{i}]", size, 1) for i, size in enumerate(sizes)]
+        return [check_int(f"{name}[{i}]", size, 1) for i, size in enumerate(sizes)]
 
     if isinstance(value, dict):
         _unknown_keys(where, value, ("pi", "vf"))
@@ -167,7 +185,8 @@ def _policy_kwargs(where: str, value: Any) -> dict[str, Any]:
     return out
 
 
-def _normalize(where: str, value: Any, obs_mode: str) -> dict[str, Any] | bool:
+def _normalize(where: str, value: Any, obs_keys: tuple[str, ...],
+               obs_name: str) -> dict[str, Any] | bool:
     """RL Zoo's ``normalize``: true / false, or VecNormalize keyword arguments."""
     if value is None or value is False:
         return False
@@ -189,13 +208,12 @@ def _normalize(where: str, value: Any, obs_mode: str) -> dict[str, Any] | bool:
             out[key] = _float(f"{where}.{key}", value[key], 0.0, 1e6, low_inclusive=False)
     if "epsilon" in value:
         out["epsilon"] = _float(f"{where}.epsilon", value["epsilon"], 0.0, 1.0, False)
-    keys = tuple(OBSERVATION_LAYOUTS[obs_mode])
     chosen = value.get("norm_obs_keys")
     if chosen is not None:
         if not isinstance(chosen, list) or not chosen:
             raise ValueError(f"{where}.norm_obs_keys must be a non-empty list, got {chosen!r}")
-        _unknown_keys(f"{where}.norm_obs_keys (obs_mode {obs_mode!r})", chosen, keys)
-    out["norm_obs_keys"] = list(chosen) if chosen is not None else list(keys)
+        _unknown_keys(f"{where}.norm_obs_keys ({obs_name})", chosen, obs_keys)
+    out["norm_obs_keys"] = list(chosen) if chosen is not None else list(obs_keys)
     return out
 
 
@@ -207,7 +225,9 @@ def _env_kwargs(where: str, value: Any) -> dict[str, Any]:
            "tag_source": value.get("tag_source", "geometric"),
            "action_scale": value.get("action_scale", "normalized"),
            "overrides": dict(value.get("overrides") or {}),
-           "max_episode_steps": value.get("max_episode_steps")}
+           "max_episode_steps": value.get("max_episode_steps"),
+           "learner_observation": _bool(f"{where}.learner_observation",
+                                        value.get("learner_observation", False))}
     if out["obs_mode"] not in TRAINABLE_OBS_MODES:
         raise ValueError(f"{where}.obs_mode must be 'state' or 'sensors' (an MLP policy; 'rgb' "
                          f"needs a CNN), got {out['obs_mode']!r}")
@@ -220,7 +240,8 @@ def _env_kwargs(where: str, value: Any) -> dict[str, Any]:
     if not isinstance(value.get("overrides") or {}, Mapping):
         raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
     if out["max_episode_steps"] is not None:
-        out["max_episode_steps"] = _int(f"{where}.max_episode_steps", out["max_episode_steps"], 1)
+        out["max_episode_steps"] = check_int(f"{where}.max_episode_steps",
+                                             out["max_episode_steps"], 1)
     return out
 
 
@@ -233,14 +254,28 @@ def _stage(where: str, value: Any, base: dict[str, Any]) -> dict[str, Any]:
             raise ValueError(f"{where} needs {key!r}")
     if not isinstance(value.get("overrides") or {}, Mapping):
         raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
-    stage = {"start_timesteps": _int(f"{where}.start_timesteps", value["start_timesteps"], 0),
+    stage = {"start_timesteps": check_int(f"{where}.start_timesteps", value["start_timesteps"], 0),
              "scenario": value["scenario"],
              "overrides": {**base["overrides"], **(value.get("overrides") or {})},
              "max_episode_steps": base["max_episode_steps"]}
     if value.get("max_episode_steps") is not None:
-        stage["max_episode_steps"] = _int(f"{where}.max_episode_steps",
-                                          value["max_episode_steps"], 1)
+        stage["max_episode_steps"] = check_int(f"{where}.max_episode_steps",
+                                               value["max_episode_steps"], 1)
     return stage
+
+
+def _observation_keys(where: str, env_kwargs: dict[str, Any]) -> tuple[tuple[str, ...], str]:
+    """The keys of the observation the policy sees, and how to name that space in errors."""
+    obs_mode = env_kwargs["obs_mode"]
+    if not env_kwargs["learner_observation"]:
+        return tuple(OBSERVATION_LAYOUTS[obs_mode]), f"obs_mode {obs_mode!r}"
+    try:
+        from uav_land_env.wrappers import learner_observation_space
+    except ImportError as error:  # pragma: no cover - the wrapper ships with the env
+        raise ValueError(f"{where}.learner_observation needs uav_land_env.wrappers, which "
+                         f"does not import here ({error})") from None
+    keys = tuple(learner_observation_space(obs_mode).spaces)
+    return keys, f"learner observation of obs_mode {obs_mode!r}"
 
 
 def _check_scenario(where: str, scenario: Any, overrides: dict[str, Any]) -> None:
@@ -250,18 +285,34 @@ def _check_scenario(where: str, scenario: Any, overrides: dict[str, Any]) -> Non
         raise ValueError(f"{where}: {error}") from None
 
 
-def load_hyperparameters(path: str | Path) -> dict[str, Any]:
-    """Read and validate an RL Zoo-style PPO file; unknown keys or bad values: ``ValueError``.
+def _deep_merge(base: Mapping[str, Any], child: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``child``: mappings merged recursively, anything else replaced,
+    a ``None`` in ``child`` removing the key."""
+    out = dict(base)
+    for key, value in child.items():
+        if value is None:
+            out.pop(key, None)
+        elif isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
-    Returns the env id's mapping with defaults filled in: ``normalize`` as VecNormalize
-    keyword arguments (or ``False``), ``policy_kwargs`` as a mapping (activation by name),
-    ``curriculum`` as a list of stages (one stage from ``env_kwargs`` if there is none).
-    """
+
+def _read_block(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
+    """The env-id block of ``path`` with its ``base:`` chain merged in (``chain``: the files
+    that inherit from ``path``, nearest last, for the errors)."""
     import yaml
 
-    path = Path(path)
     if not path.is_file():
+        if chain:
+            raise ValueError(f"{chain[-1]}: its {BASE_KEY} {str(path)!r} does not exist (a path "
+                             f"relative to {chain[-1].parent})")
         raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
+    if path.resolve() in {p.resolve() for p in chain}:
+        cycle = " -> ".join(str(p) for p in (*chain, path))
+        raise ValueError(f"{BASE_KEY} files form a cycle: {cycle}; remove one of the "
+                         f"{BASE_KEY} keys")
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
@@ -270,10 +321,35 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
         found = list(data) if isinstance(data, dict) else type(data).__name__
         raise ValueError(f"{path}: the file must hold one top-level key, the env id {ENV_ID!r} "
                          f"(RL Zoo layout), got {found!r}")
-    raw = data[ENV_ID]
+    block = data[ENV_ID]
+    if not isinstance(block, dict):
+        raise ValueError(f"{path}: {ENV_ID} must be a mapping of hyperparameters")
+    if BASE_KEY not in block:
+        return block
+    base = block.pop(BASE_KEY)
+    if not isinstance(base, str) or not base.strip():
+        raise ValueError(f"{path}: {ENV_ID}.{BASE_KEY} must be the path of the file to "
+                         f"inherit, relative to {path.parent}; got {base!r}")
+    return _deep_merge(_read_block(path.parent / base, (*chain, path)), block)
+
+
+def read_hyperparameter_file(path: str | Path) -> dict[str, Any]:
+    """The file as a plain RL Zoo document ``{env id: block}``, its ``base:`` chain merged
+    in (not yet validated: :func:`load_hyperparameters` does that)."""
+    return {ENV_ID: _read_block(Path(path), ())}
+
+
+def load_hyperparameters(path: str | Path) -> dict[str, Any]:
+    """Read and validate a PPO hyperparameter file; unknown keys or bad values: ``ValueError``.
+
+    Returns the env id's mapping (``base:`` chain merged in) with defaults filled in:
+    ``normalize`` as VecNormalize keyword arguments (or ``False``), ``policy_kwargs`` as a
+    mapping (activation by name), ``curriculum`` as a list of stages (one stage from
+    ``env_kwargs`` if there is none).
+    """
+    path = Path(path)
+    raw = read_hyperparameter_file(path)[ENV_ID]
     where = f"{path}: {ENV_ID}"
-    if not isinstance(raw, dict):
-        raise ValueError(f"{where} must be a mapping of hyperparameters")
     _unknown_keys(where, raw, TOP_LEVEL_KEYS)
     for key in ("n_timesteps", "policy", "env_kwargs"):
         if key not in raw:
@@ -282,21 +358,22 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{where}.policy must be 'MultiInputPolicy' (Dict observations), "
                          f"got {raw['policy']!r}")
     env_kwargs = _env_kwargs(f"{where}.env_kwargs", raw["env_kwargs"])
+    obs_keys, obs_name = _observation_keys(f"{where}.env_kwargs", env_kwargs)
     hp: dict[str, Any] = {
-        "n_timesteps": _int(f"{where}.n_timesteps", raw["n_timesteps"], 1),
+        "n_timesteps": check_int(f"{where}.n_timesteps", raw["n_timesteps"], 1),
         "policy": raw["policy"],
         "n_envs": raw.get("n_envs", "auto"),
-        "normalize": _normalize(f"{where}.normalize", raw.get("normalize"),
-                                env_kwargs["obs_mode"]),
+        "normalize": _normalize(f"{where}.normalize", raw.get("normalize"), obs_keys,
+                                obs_name),
         "policy_kwargs": _policy_kwargs(f"{where}.policy_kwargs", raw.get("policy_kwargs")),
         "env_kwargs": env_kwargs,
     }
     if hp["n_envs"] != "auto":
-        hp["n_envs"] = _int(f"{where}.n_envs (or 'auto' = one per core)", hp["n_envs"], 1)
+        hp["n_envs"] = check_int(f"{where}.n_envs (or 'auto' = one per core)", hp["n_envs"], 1)
     hp["vec_env"] = check_vec_env(f"{where}.vec_env", raw.get("vec_env", "subprocess"))
     for key, low in _PPO_INT_KEYS.items():
         if key in raw:
-            hp[key] = _int(f"{where}.{key}", raw[key], low)
+            hp[key] = check_int(f"{where}.{key}", raw[key], low)
     for key, (low, high, inclusive) in _PPO_FLOAT_KEYS.items():
         if key in raw:
             hp[key] = _float(f"{where}.{key}", raw[key], low, high, inclusive)
@@ -321,10 +398,10 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
     for i, stage in enumerate(stages):
         _check_scenario(f"{where}.curriculum[{i}]", stage["scenario"], stage["overrides"])
     hp["curriculum"] = stages
-    hp["eval_freq"] = _int(f"{where}.eval_freq", raw.get("eval_freq", 50_000), 0)
-    hp["n_eval_episodes"] = _int(f"{where}.n_eval_episodes", raw.get("n_eval_episodes", 10), 1)
-    hp["checkpoint_freq"] = _int(f"{where}.checkpoint_freq", raw.get("checkpoint_freq", 500_000),
-                                 0)
+    hp["eval_freq"] = check_int(f"{where}.eval_freq", raw.get("eval_freq", 50_000), 0)
+    hp["n_eval_episodes"] = check_int(f"{where}.n_eval_episodes", raw.get("n_eval_episodes", 10), 1)
+    hp["checkpoint_freq"] = check_int(f"{where}.checkpoint_freq",
+                                      raw.get("checkpoint_freq", 500_000), 0)
     # With --init-model: the loaded policy's action log-std is reset to this (a converged
     # model's std is too small to explore a changed task); ignored without --init-model.
     if raw.get("init_log_std") is not None:
@@ -336,4 +413,29 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
     return hp
 
 
-# ----------------------------------------------------------------------------- environments
+
+def _schedule_value(value: float | str):
+    if isinstance(value, str):  # "lin_3e-4": linear from 3e-4 at the start to 0 at the end
+        from stable_baselines3.common.utils import LinearSchedule
+
+        return LinearSchedule(float(value[4:]), 0.0, 1.0)
+    return value
+
+
+def ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
+    """``stable_baselines3.PPO`` keyword arguments of validated hyperparameters: PPO's keys,
+    ``lin_<x>`` schedules as SB3 schedules and ``policy_kwargs`` with the torch activation
+    class (imports torch and stable-baselines3)."""
+    import torch
+
+    kwargs = {key: hp[key] for key in PPO_KEYS if key in hp}
+    for key in _PPO_SCHEDULE_KEYS:
+        if key in kwargs:
+            kwargs[key] = _schedule_value(kwargs[key])
+    policy_kwargs = dict(hp["policy_kwargs"])
+    if "activation_fn" in policy_kwargs:
+        policy_kwargs["activation_fn"] = getattr(torch.nn, policy_kwargs["activation_fn"])
+    if isinstance(policy_kwargs.get("net_arch"), dict):
+        policy_kwargs["net_arch"] = dict(policy_kwargs["net_arch"])
+    kwargs["policy_kwargs"] = policy_kwargs
+    return kwargs

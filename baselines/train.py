@@ -1,12 +1,8 @@
-"""PPO baselines: RL Zoo-style hyperparameter files, training, and loading for evaluation.
+"""PPO training from a hyperparameter file (``uav-land train``).
 
-A hyperparameter file (``configs/ppo/*.yaml``) has RL Zoo's layout: one top-level key, the
-env id, holding ``n_timesteps``, ``policy``, ``n_envs``, ``normalize``, ``policy_kwargs``,
-PPO's keyword arguments and ``env_kwargs``. This benchmark adds ``curriculum`` (stages of
-scenarios by start timestep), ``eval_freq`` / ``n_eval_episodes`` / ``eval_scenario`` and
-``checkpoint_freq``, and ``init_log_std`` (with ``--init-model``: reset the loaded
-policy's action log-std, so that a converged model explores a changed task again).
-:func:`load_hyperparameters` validates every key and value.
+The file's format and validation: :mod:`baselines.ppo_config`. The envs it trains on:
+:mod:`baselines.training_envs`; their normalisation: :mod:`baselines.normalization`;
+loading the result as a policy: :mod:`baselines.policy_loading`.
 
 :func:`train` writes into its output folder::
 
@@ -19,15 +15,11 @@ policy's action log-std, so that a converged model explores a changed task again
     best/                best_model.zip + vecnormalize.pkl (EvalCallback's best mean return)
     eval/evaluations.npz EvalCallback's history
 
-:func:`load_ppo_policy` wraps a saved model and its VecNormalize statistics into a policy
-with SB3's ``predict`` signature that takes the env's raw observations, and maps the model's
-action bounds onto the env's (a model trained with ``action_scale="normalized"`` drives an
-env with physical actions).
-
 Example::
 
-    from baselines.train import train, load_ppo_policy
-    model_path = train("configs/ppo/ppo_state.yaml", timesteps=20_000, out_dir="runs/try")
+    from baselines.train import train
+    from baselines.policy_loading import load_ppo_policy
+    model_path = train("configs/ppo/ppo_state/air.yaml", timesteps=20_000, out_dir="runs/try")
 """
 
 from __future__ import annotations
@@ -37,12 +29,9 @@ import importlib.util
 import json
 import os
 import platform
-import re
 import sys
 import time
 from collections import Counter, deque
-from collections.abc import Mapping
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -50,98 +39,27 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.arguments import non_negative_int, positive_int
+from baselines.normalization import load_statistics, normalized, vecnormalize_path
+from baselines.policy_loading import resolve_model_path
 from baselines.ppo_config import (
-    _PPO_SCHEDULE_KEYS,
-    PPO_KEYS,
-    TRAINABLE_OBS_MODES,
     VEC_ENVS,
-    _int,
+    check_int,
     check_vec_env,
     load_hyperparameters,
+    ppo_kwargs,
+)
+from baselines.training_envs import (
+    EVAL_SEED_BASE,
+    RL_EXTRA_HINT,
+    TRAIN_SEED_BASE,
+    eval_env_kwargs,
+    make_vec_env,
+    stage_env_kwargs,
 )
 from uav_land_env import ENV_ID
 from uav_land_env.env import OUTCOMES
-from uav_land_env.observations import OBSERVATION_LAYOUTS
 
-RL_EXTRA_HINT = "PPO training and loading need stable-baselines3 and torch: pip install -e '.[rl]'"
-#: Training envs are seeded from here on, so they never replay the protocol's episodes
-#: (baselines.evaluate seeds episode i with i); the eval callback uses its own range.
-TRAIN_SEED_BASE = 1_000_000
-EVAL_SEED_BASE = 1_000_000_000
 SUCCESS_WINDOW = 100  # episodes in the rolling success rate (as SB3's stats window)
-
-class EpisodeEndInfo(gym.Wrapper):
-    """Puts ``is_success`` and ``outcome`` in every episode's last info (timeouts too).
-
-    The env reports them only on termination; Monitor's ``info_keywords`` need them on
-    truncation as well.
-    """
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        if terminated or truncated:
-            info["is_success"] = bool(info.get("is_success", False))
-            info.setdefault("outcome", "timeout")
-        return obs, reward, terminated, truncated, info
-
-
-def _make_env(env_kwargs: dict[str, Any]) -> gym.Env:
-    import uav_land_env  # noqa: F401  (registers the id in subprocesses)
-
-    kwargs = {k: v for k, v in env_kwargs.items() if v is not None}
-    if not kwargs.get("overrides"):
-        kwargs.pop("overrides", None)
-    return EpisodeEndInfo(gym.make(ENV_ID, **kwargs))
-
-
-def make_vec_env(
-    env_kwargs: Mapping[str, Any], n_envs: int, seed: int, subprocess: bool = True,
-    monitor_file: str | Path | None = None,
-):
-    """``n_envs`` envs in a SubprocVecEnv (DummyVecEnv for one env or ``subprocess=False``),
-    in a VecMonitor that logs ``is_success``; env ``i``'s first reset uses ``seed + i``.
-
-    ``env_kwargs``: ``gym.make`` arguments of ``MovingPadLanding-v0`` (``obs_mode``,
-    ``scenario``, ``tag_source``, ``action_scale``, ``overrides``) plus ``max_episode_steps``.
-    """
-    try:
-        from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
-
-        from baselines.lean_vec_env import LeanDummyVecEnv
-    except ImportError as error:  # pragma: no cover - depends on the extra
-        raise ImportError(RL_EXTRA_HINT) from error
-    factories = [partial(_make_env, dict(env_kwargs)) for _ in range(n_envs)]
-    # LeanDummyVecEnv: SB3's DummyVecEnv without its deep copies (same results).
-    venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else LeanDummyVecEnv(factories)
-    if monitor_file is not None:
-        Path(monitor_file).parent.mkdir(parents=True, exist_ok=True)
-    venv = VecMonitor(venv, str(monitor_file) if monitor_file else None,
-                      info_keywords=("is_success",))
-    venv.seed(seed)
-    return venv
-
-
-def _stage_env_kwargs(hp: dict[str, Any], stage: dict[str, Any]) -> dict[str, Any]:
-    return {**hp["env_kwargs"], "scenario": stage["scenario"], "overrides": stage["overrides"],
-            "max_episode_steps": stage["max_episode_steps"]}
-
-
-def _eval_env_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    if "eval_scenario" in hp:
-        return {**hp["env_kwargs"], "scenario": hp["eval_scenario"]}
-    return _stage_env_kwargs(hp, hp["curriculum"][-1])
-
-
-def _normalized(venv, hp: dict[str, Any], training: bool):
-    # SB3's VecNormalize with batched statistics updates; saves as a plain VecNormalize.
-    from baselines.lean_vec_env import LeanVecNormalize as VecNormalize
-
-    if not hp["normalize"]:
-        return venv
-    kwargs = dict(hp["normalize"])
-    if not training:
-        kwargs["norm_reward"] = False
-    return VecNormalize(venv, training=training, gamma=hp.get("gamma", 0.99), **kwargs)
 
 
 # ----------------------------------------------------------------------------- callbacks
@@ -280,30 +198,6 @@ def _tensorboard_available() -> bool:
     return importlib.util.find_spec("tensorboard") is not None
 
 
-def _schedule_value(value: float | str):
-    if isinstance(value, str):  # "lin_3e-4": linear from 3e-4 at the start to 0 at the end
-        from stable_baselines3.common.utils import LinearSchedule
-
-        return LinearSchedule(float(value[4:]), 0.0, 1.0)
-    return value
-
-
-def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    import torch
-
-    kwargs = {key: hp[key] for key in PPO_KEYS if key in hp}
-    for key in _PPO_SCHEDULE_KEYS:
-        if key in kwargs:
-            kwargs[key] = _schedule_value(kwargs[key])
-    policy_kwargs = dict(hp["policy_kwargs"])
-    if "activation_fn" in policy_kwargs:
-        policy_kwargs["activation_fn"] = getattr(torch.nn, policy_kwargs["activation_fn"])
-    if isinstance(policy_kwargs.get("net_arch"), dict):
-        policy_kwargs["net_arch"] = dict(policy_kwargs["net_arch"])
-    kwargs["policy_kwargs"] = policy_kwargs
-    return kwargs
-
-
 def _env_seed(seed: int, stage: int) -> int:
     return TRAIN_SEED_BASE + 10_000 * seed + 1_000 * stage
 
@@ -342,10 +236,10 @@ def train(
         from stable_baselines3.common.logger import configure
     except ImportError as error:  # pragma: no cover - depends on the extra
         raise ImportError(RL_EXTRA_HINT) from error
-    total = _int("timesteps", timesteps if timesteps is not None else hp["n_timesteps"], 1)
+    total = check_int("timesteps", timesteps if timesteps is not None else hp["n_timesteps"], 1)
     if n_envs is None:
         n_envs = hp["n_envs"]
-    n_envs = (os.cpu_count() or 1) if n_envs == "auto" else _int("n_envs", n_envs, 1)
+    n_envs = (os.cpu_count() or 1) if n_envs == "auto" else check_int("n_envs", n_envs, 1)
     vec_env = check_vec_env("vec_env", vec_env if vec_env is not None else hp["vec_env"])
     in_subprocesses = vec_env == "subprocess" and n_envs > 1
     out = Path(out_dir)
@@ -357,10 +251,10 @@ def train(
     stages = hp["curriculum"]
 
     def build_env(index: int, previous=None):
-        venv = make_vec_env(_stage_env_kwargs(hp, stages[index]), n_envs,
+        venv = make_vec_env(stage_env_kwargs(hp, stages[index]), n_envs,
                             _env_seed(seed, index), subprocess=in_subprocesses,
                             monitor_file=out / "monitor" / f"stage{index}")
-        venv = _normalized(venv, hp, training=True)
+        venv = normalized(venv, hp, training=True)
         if previous is not None and hp["normalize"]:
             venv.obs_rms, venv.ret_rms = previous.obs_rms, previous.ret_rms
         return venv
@@ -373,7 +267,7 @@ def train(
     venv = eval_env = model = None
     try:
         venv = build_env(0)
-        model = PPO(hp["policy"], venv, device="cpu", seed=seed, verbose=0, **_ppo_kwargs(hp))
+        model = PPO(hp["policy"], venv, device="cpu", seed=seed, verbose=0, **ppo_kwargs(hp))
         if init_model is not None:
             _load_initial_weights(model, venv, init_model, hp)
         venv.seed(_env_seed(seed, 0))  # PPO(seed=...) re-seeded the envs with `seed` itself
@@ -386,7 +280,7 @@ def train(
                                             str(out / "checkpoints"), name_prefix="ppo",
                                             save_vecnormalize=True))
         if hp["eval_freq"]:
-            eval_env = _normalized(make_vec_env(_eval_env_kwargs(hp), 1, EVAL_SEED_BASE + seed,
+            eval_env = normalized(make_vec_env(eval_env_kwargs(hp), 1, EVAL_SEED_BASE + seed,
                                                 subprocess=False), hp, training=False)
             peers.append(SeededEval(
                 eval_env, eval_seed=EVAL_SEED_BASE + seed,
@@ -414,7 +308,7 @@ def train(
         torch.set_num_threads(threads_before)
     monitors = [(start, out / "monitor" / f"stage{i}.monitor.csv")
                 for i, start in enumerate(curriculum.actual_starts) if start is not None]
-    eval_kwargs = _eval_env_kwargs(hp)
+    eval_kwargs = eval_env_kwargs(hp)
     curve = plot_learning_curve(
         monitors, out / "learning_curve.png", out / "eval" / "evaluations.npz",
         eval_label=f"eval on {eval_kwargs['scenario']} (deterministic)",
@@ -472,14 +366,11 @@ def _load_initial_weights(model, venv, init_model: str | Path, hp: dict[str, Any
         with torch.no_grad():
             model.policy.log_std.fill_(hp["init_log_std"])
     if hp["normalize"]:
-        stats_path = _vecnormalize_path(path)
+        stats_path = vecnormalize_path(path)
         if stats_path is None:
             raise ValueError(f"--init-model {str(path)!r}: no VecNormalize statistics beside "
                              "it (vecnormalize.pkl or ppo_vecnormalize_<n>_steps.pkl)")
-        import pickle
-
-        with stats_path.open("rb") as handle:
-            stats = pickle.load(handle)
+        stats = load_statistics(stats_path)
         venv.obs_rms, venv.ret_rms = stats.obs_rms, stats.ret_rms
 
 
@@ -559,144 +450,13 @@ def plot_learning_curve(
     return png_path
 
 
-# ----------------------------------------------------------------------------- loading
-def resolve_model_path(path: str | Path) -> Path:
-    """A ``model.zip`` path from a file, a path without ``.zip``, or a run folder."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / "model.zip"
-    elif not p.is_file() and Path(f"{p}.zip").is_file():
-        p = Path(f"{p}.zip")
-    if not p.is_file():
-        raise ValueError(f"PPO model file {str(path)!r} does not exist (give a model .zip or a "
-                         "training output folder holding model.zip)")
-    return p
-
-
-def _vecnormalize_path(model_path: Path) -> Path | None:
-    folder, stem = model_path.parent, model_path.stem
-    candidates = []
-    checkpoint = re.fullmatch(r"(.*)_(\d+)_steps", stem)
-    if checkpoint:  # CheckpointCallback's naming
-        candidates.append(folder / f"{checkpoint[1]}_vecnormalize_{checkpoint[2]}_steps.pkl")
-    candidates += [folder / f"{stem}_vecnormalize.pkl", folder / "vecnormalize.pkl"]
-    return next((c for c in candidates if c.is_file()), None)
-
-
-def _trained_with_normalization(model_path: Path) -> bool:
-    for folder in (model_path.parent, model_path.parent.parent):
-        record = folder / "training.json"
-        if record.is_file():
-            try:
-                return bool(json.loads(record.read_text())["config"]["normalize"])
-            except (ValueError, KeyError, TypeError):
-                return False
-    return False
-
-
-def _obs_mode_of(space: gym.spaces.Space) -> str | None:
-    keys = set(getattr(space, "spaces", {}) or {})
-    return next((mode for mode, layout in OBSERVATION_LAYOUTS.items() if set(layout) == keys),
-                None)
-
-
-def ppo_observation_mode(path: str | Path) -> str:
-    """The ``obs_mode`` ("state" or "sensors") a saved PPO model was trained on."""
-    try:
-        from stable_baselines3.common.save_util import load_from_zip_file
-    except ImportError as error:  # pragma: no cover - depends on the extra
-        raise ImportError(RL_EXTRA_HINT) from error
-
-    model_path = resolve_model_path(path)
-    data, _, _ = load_from_zip_file(str(model_path), device="cpu")
-    mode = _obs_mode_of(data["observation_space"])
-    if mode is None:
-        raise ValueError(f"{model_path}: its observation space matches no obs_mode of "
-                         f"{ENV_ID} ({', '.join(TRAINABLE_OBS_MODES)})")
-    return mode
-
-
-class PPOPolicy:
-    """A saved PPO model with its VecNormalize statistics, as an SB3-style policy.
-
-    ``predict`` takes the env's raw observation (single or batched), normalises it with
-    the statistics saved at training time (never updating them) and maps the model's
-    action bounds onto the env's, so a model trained with ``action_scale="normalized"``
-    can drive the evaluation env's physical setpoints.
-    """
-
-    def __init__(self, model, normalizer, env_action_space: gym.spaces.Box, obs_mode: str,
-                 path: Path) -> None:
-        self.model = model
-        self.normalizer = normalizer
-        self.obs_mode = obs_mode
-        self.path = path
-        model_low, model_high = model.action_space.low, model.action_space.high
-        env_low, env_high = env_action_space.low, env_action_space.high
-        self._rescale = not (np.array_equal(model_low, env_low)
-                             and np.array_equal(model_high, env_high))
-        # Centre-based, so symmetric bounds map exactly: a * (env_high / model_high).
-        self._scale = ((env_high - env_low) / (model_high - model_low)).astype(np.float32)
-        self._model_mid = ((model_high + model_low) / 2).astype(np.float32)
-        self._env_mid = ((env_high + env_low) / 2).astype(np.float32)
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=False):
-        if self.normalizer is not None:
-            observation = self.normalizer.normalize_obs(observation)
-        action, state = self.model.predict(observation, state=state,
-                                           episode_start=episode_start,
-                                           deterministic=deterministic)
-        if self._rescale:
-            action = (self._env_mid + (action - self._model_mid) * self._scale).astype(np.float32)
-        return action, state
-
-
-def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
-    """Load ``model.zip`` (file, path without ``.zip``, or run folder) and the VecNormalize
-    statistics saved beside it, checked against ``env`` (a gymnasium env or a VecEnv)."""
-    import pickle
-
-    try:
-        from stable_baselines3 import PPO
-    except ImportError as error:  # pragma: no cover - depends on the extra
-        raise ImportError(RL_EXTRA_HINT) from error
-    model_path = resolve_model_path(path)
-    # Schedules are only needed to train on; skipping them avoids unpickling closures.
-    model = PPO.load(str(model_path), device="cpu",
-                     custom_objects={"learning_rate": 0.0, "lr_schedule": lambda _: 0.0,
-                                     "clip_range": lambda _: 0.0})
-    model_mode = _obs_mode_of(model.observation_space)
-    env_mode = _obs_mode_of(env.observation_space)
-    if model_mode != env_mode:
-        raise ValueError(
-            f"the PPO model {str(model_path)!r} was trained on obs_mode={model_mode!r} "
-            f"observations but the env gives obs_mode={env_mode!r}; make the env with "
-            f"obs_mode={model_mode!r}"
-        )
-    action_space = env.action_space
-    if not isinstance(action_space, gym.spaces.Box) or action_space.shape != (4,):
-        raise ValueError(f"expected the env's Box(4,) action space, got {action_space}")
-    stats_path = _vecnormalize_path(model_path)
-    normalizer = None
-    if stats_path is not None:
-        with stats_path.open("rb") as handle:
-            normalizer = pickle.load(handle)
-        normalizer.training = False
-        normalizer.norm_reward = False
-    elif _trained_with_normalization(model_path):
-        raise ValueError(f"{model_path} was trained with VecNormalize but no statistics file "
-                         f"was found beside it (vecnormalize.pkl or the checkpoint's "
-                         f"*_vecnormalize_*_steps.pkl)")
-    return PPOPolicy(model, normalizer, action_space, model_mode, model_path)
-
-
 # ----------------------------------------------------------------------------- command line
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-land train``."""
     parser.add_argument("--config", required=True,
-                        help="RL Zoo-style hyperparameter YAML, e.g. configs/ppo/ppo_state.yaml")
+                        help="PPO hyperparameter YAML, e.g. configs/ppo/ppo_state/air.yaml")
     parser.add_argument("--timesteps", type=positive_int, default=None,
                         help="total env steps (default: the file's n_timesteps; 2e5 works)")
     parser.add_argument("--n-envs", type=positive_int, default=None,

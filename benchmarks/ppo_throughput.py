@@ -29,13 +29,16 @@ sys.path.insert(0, str(ROOT))
 from baselines.arguments import positive_int  # noqa: E402
 from benchmarks._common import machine_facts, markdown_table, write_results  # noqa: E402
 
-CONFIGS = {"state": ROOT / "configs/ppo/ppo_state.yaml",
-           "sensors": ROOT / "configs/ppo/ppo_sensors.yaml"}
+CONFIGS = {"state": ROOT / "configs/ppo/ppo_state/air.yaml",
+           "sensors": ROOT / "configs/ppo/ppo_sensors/finetune1.yaml"}
 
 
 def _timing_config(source: Path, folder: Path) -> Path:
-    """The shipped file with checkpoints and evaluations off (they are not training)."""
-    data = yaml.safe_load(source.read_text())
+    """The shipped file (its base: chain resolved) with checkpoints and evaluations off
+    (they are not training)."""
+    from baselines.ppo_config import read_hyperparameter_file
+
+    data = read_hyperparameter_file(source)
     for hp in data.values():
         hp["eval_freq"] = 0
         hp["checkpoint_freq"] = 0

@@ -347,3 +347,34 @@ def test_reading_the_privileged_observation_changes_nothing():
         return np.array(out)
 
     assert np.array_equal(run(False), run(True))
+
+
+def test_is_success_is_on_every_step_and_numbers_are_numpy_scalars():
+    env = gym.make("MovingPadLanding-v0", scenario="seed_straight", max_episode_steps=30)
+    _, info = env.reset(seed=0)
+    infos = [info]
+    while True:
+        _, _, terminated, truncated, info = env.step(np.zeros(4, np.float32))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    assert truncated and not terminated
+    for info in infos:
+        assert type(info["is_success"]) is np.bool_ and not info["is_success"]
+        for key, value in info.items():
+            if isinstance(value, int | float | bool) and not isinstance(value, np.generic):
+                raise AssertionError(f"info[{key!r}] is a Python {type(value).__name__}")
+    env.close()
+
+
+def test_sb3_monitor_and_success_rate_see_timeouts_as_failures():
+    monitor = pytest.importorskip("stable_baselines3.common.monitor")
+    env = monitor.Monitor(gym.make("MovingPadLanding-v0", scenario="seed_straight",
+                                   max_episode_steps=10), info_keywords=("is_success",))
+    env.reset(seed=0)
+    while True:
+        _, _, terminated, truncated, info = env.step(np.zeros(4, np.float32))
+        if terminated or truncated:
+            break
+    assert info["episode"]["is_success"] == np.False_
+    env.close()

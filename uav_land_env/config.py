@@ -194,7 +194,7 @@ class RewardConfig:
         approach_cone_cap_m: height of the cone's top (its flat part far from the pad).
     """
 
-    # Tuned for learning (configs/ppo/*.yaml pin the same values): progress x5 so that
+    # Tuned for learning (the PPO recipes in configs/ppo/ pin the same values): progress x5 so that
     # approaching outweighs the action-noise penalties; a crash costs 10 and time 0.02 per
     # step, so trying a touchdown pays more than hovering to the time limit (with a crash
     # at 50 and time at 0.01 PPO hovered for 2 M steps and never touched down).

@@ -97,6 +97,10 @@ class MovingPadLandingEnv(gym.Env):
     ``task.landed_max_*``. Truncation only by the registered time limit (2400 steps,
     120 s).
 
+    ``info["is_success"]`` is on every step's info (``np.bool_``, False until the landing
+    step), so SB3's success rate counts timeouts as failures and Monitor's
+    ``info_keywords=("is_success",)`` works; every numeric info value is a numpy scalar.
+
     ## Faults
     ``config.faults`` schedules sensor, link, battery and rover faults (off by default;
     :mod:`uav_land_env.sim.faults` lists them and how they are timed, and
@@ -345,10 +349,10 @@ class MovingPadLandingEnv(gym.Env):
         info = self._info(terms, n_clipped)
         if outcome is not None:
             info["outcome"] = outcome
-            info["is_success"] = outcome == "landed"
-            info["impact_speed_mps"] = sim.contact.max_impact_speed_mps
+            info["is_success"] = np.bool_(outcome == "landed")
+            info["impact_speed_mps"] = np.float64(sim.contact.max_impact_speed_mps)
             if touchdown_error is not None:
-                info["touchdown_error_m"] = touchdown_error
+                info["touchdown_error_m"] = np.float64(touchdown_error)
         if self.render_mode == "human":
             self._follow_camera()
         return obs, reward, outcome is not None, False, info
@@ -590,20 +594,24 @@ class MovingPadLandingEnv(gym.Env):
     def _info(self, terms: dict[str, float], n_clipped: int) -> dict[str, Any]:
         sim = self._sim
         ap = sim.autopilot
+        # Numbers as numpy scalars and is_success on every step (False until the landing
+        # step): SB3's success rate, Monitor's info_keywords, EvalCallback's logs and
+        # TorchRL's info readers all need a key present with one dtype on every step.
         info: dict[str, Any] = {
-            "time_s": sim.time_s,
-            "step": self._steps,
+            "is_success": np.False_,
+            "time_s": np.float64(sim.time_s),
+            "step": np.int64(self._steps),
             "mode": FlightMode(ap.mode).name,
-            "armed": ap.armed,
-            "action_clipped": n_clipped,
-            "action_clipped_total": self._action_clipped_total,
-            "tag_visible": bool(self._last_tag_block["tag_visible"][0] > 0.5),
+            "armed": np.bool_(ap.armed),
+            "action_clipped": np.int64(n_clipped),
+            "action_clipped_total": np.int64(self._action_clipped_total),
+            "tag_visible": np.bool_(self._last_tag_block["tag_visible"][0] > 0.5),
             "rover_trajectory": sim.rover.kind,
             "wind_mps": sim.wind_velocity_enu_mps,
             "faults": () if self._faults is None else tuple(sorted(self._faults.active)),
         }
         for name in REWARD_TERMS:
-            info[f"reward_{name}"] = terms.get(f"reward_{name}", 0.0)
+            info[f"reward_{name}"] = np.float64(terms.get(f"reward_{name}", 0.0))
         return info
 
     def _chase_frame(self, width: int = 640, height: int = 480) -> np.ndarray:

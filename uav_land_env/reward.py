@@ -15,7 +15,7 @@ term                   value per step
                        positive), w_ref = ``tracking_descent_rate_mps``. It pays for
                        descending inside the funnel, never for hovering: a per-step reward
                        for merely staying over the pad made PPO hover until the time limit
-                       (0 landings in 2 M steps, results/models/ppo_state_2m)
+                       (0 landings in 2 M steps)
 ``reward_smoothness``  ``-smoothness_weight * |(a - a_prev) / a_max|^2``
 ``reward_time``        ``-time_penalty``
 ``reward_success``     on ``landed``: ``success_bonus + accuracy_bonus * exp(-err / scale)``

@@ -12,6 +12,10 @@ pytest.importorskip("stable_baselines3", reason="distillation needs the [rl] ext
 import uav_land_env  # noqa: E402, F401
 from baselines import distill as distill_module  # noqa: E402
 from baselines import train as train_module  # noqa: E402
+from baselines.normalization import normalized  # noqa: E402
+from baselines.policy_loading import load_ppo_policy  # noqa: E402
+from baselines.ppo_config import load_hyperparameters, ppo_kwargs  # noqa: E402
+from baselines.training_envs import make_env, stage_env_kwargs  # noqa: E402
 
 TINY = """\
 MovingPadLanding-v0:
@@ -62,7 +66,7 @@ def test_distill_writes_a_student_that_evaluates_as_a_sensors_policy(teacher, tm
     assert samples[0] > 0 and samples == sorted(samples) and len(set(samples)) == 3
     env = gym.make("MovingPadLanding-v0", scenario="airborne_random", obs_mode="sensors")
     obs, _ = env.reset(seed=0)
-    student = train_module.load_ppo_policy(out, env)
+    student = load_ppo_policy(out, env)
     assert student.obs_mode == "sensors"
     action, _ = student.predict(obs, deterministic=True)
     assert action.shape == (4,) and np.all(np.abs(action) <= env.action_space.high)
@@ -74,12 +78,11 @@ def test_the_fit_learns_the_labels(tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    hp = train_module.load_hyperparameters(_config(tmp_path, "sensors"))
-    kwargs = train_module._stage_env_kwargs(hp, hp["curriculum"][-1])
-    holder = train_module._normalized(DummyVecEnv([lambda: train_module._make_env(kwargs)]),
-                                      hp, training=True)
-    student = PPO(hp["policy"], holder, device="cpu", seed=0, **train_module._ppo_kwargs(hp))
-    env = train_module._make_env(kwargs)
+    hp = load_hyperparameters(_config(tmp_path, "sensors"))
+    kwargs = stage_env_kwargs(hp, hp["curriculum"][-1])
+    holder = normalized(DummyVecEnv([lambda: make_env(kwargs)]), hp, training=True)
+    student = PPO(hp["policy"], holder, device="cpu", seed=0, **ppo_kwargs(hp))
+    env = make_env(kwargs)
     keys = list(env.observation_space.spaces)
     data_obs = {key: [] for key in keys}
     obs, _ = env.reset(seed=0)

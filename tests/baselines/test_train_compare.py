@@ -29,11 +29,13 @@ from baselines.evaluate import (
     wilson_interval,
     write_evaluation,
 )
-from baselines.train import add_train_arguments, load_hyperparameters, run_train
+from baselines.ppo_config import load_hyperparameters
+from baselines.train import add_train_arguments, run_train
 
 REPO = Path(__file__).resolve().parents[2]
-SHIPPED = {"state": REPO / "configs/ppo/ppo_state.yaml",
-           "sensors": REPO / "configs/ppo/ppo_sensors.yaml"}
+#: Every hyperparameter file of the shipped recipes (configs/ppo/<agent>/).
+SHIPPED = sorted((REPO / "configs/ppo").glob("ppo_*/*.yaml"))
+SHIPPED = [p for p in SHIPPED if p.name not in ("recipe.yaml", "imitate.yaml")]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 TINY = """\
@@ -68,32 +70,38 @@ def write(tmp_path: Path, text: str, name: str = "ppo.yaml") -> Path:
 
 
 # ----------------------------------------------------------------------------- hyperparameters
-@pytest.mark.parametrize("obs_mode", ["state", "sensors"])
-def test_shipped_configs_load(obs_mode):
-    hp = load_hyperparameters(SHIPPED[obs_mode])
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_shipped_configs_load(path):
+    hp = load_hyperparameters(path)
+    obs_mode = path.parent.name.removeprefix("ppo_")
     assert hp["policy"] == "MultiInputPolicy"
     assert hp["env_kwargs"]["obs_mode"] == obs_mode
     assert hp["env_kwargs"]["action_scale"] == "normalized"
     assert hp["env_kwargs"]["tag_source"] == "geometric"
-    assert hp["n_timesteps"] >= 1_000_000 and hp["n_envs"] == "auto"
+    assert hp["n_timesteps"] >= 500_000 and hp["n_envs"] == "auto"
     # The rollout (n_steps x n_envs) splits into whole minibatches for any n_envs.
     assert hp["n_steps"] % hp["batch_size"] == 0
     assert 0.99 <= hp["gamma"] < 1.0
     stages = hp["curriculum"]
-    # Starts in the air just above a stopped rover; the env-wide reward overrides reach
-    # every stage.
-    first = stages[0]
-    assert (first["start_timesteps"], first["scenario"]) == (0, "airborne_random")
-    assert first["overrides"]["rover.speed_mps"] == 0.0
+    # The env-wide reward overrides reach every stage.
     assert all(s["overrides"]["reward.crash_penalty"] == 10.0 for s in stages)
-    assert stages[-1]["scenario"] == "random"  # ends on the evaluation's ground start
     assert [s["start_timesteps"] for s in stages] == sorted(s["start_timesteps"] for s in stages)
     assert stages[-1]["start_timesteps"] < hp["n_timesteps"]
     # Flags stay raw, continuous entries are normalised.
     keys = hp["normalize"]["norm_obs_keys"]
     assert "autopilot_mode" not in keys and "drone_velocity_mps" in keys
-    assert hp["policy_kwargs"]["net_arch"] == {"pi": [128, 128], "vf": [128, 128]}
     assert hp["policy_kwargs"]["activation_fn"] == "Tanh"
+
+
+def test_the_from_scratch_curriculum_starts_above_a_stopped_rover():
+    hp = load_hyperparameters(REPO / "configs/ppo/ppo_state/air.yaml")
+    stages = hp["curriculum"]
+    first = stages[0]
+    assert (first["start_timesteps"], first["scenario"]) == (0, "airborne_random")
+    assert first["overrides"]["rover.speed_mps"] == 0.0
+    assert stages[-1]["scenario"] == "random"  # ends on the evaluation's ground start
+    assert hp["n_timesteps"] >= 1_000_000
+    assert hp["policy_kwargs"]["net_arch"] == {"pi": [128, 128], "vf": [128, 128]}
 
 
 def test_policy_kwargs_string_and_mapping_agree(tmp_path):
@@ -206,7 +214,7 @@ def test_tiny_training_writes_its_outputs(runs, obs_mode):
 
 
 def test_ppo_policy_normalises_and_rescales(runs):
-    from baselines.train import load_ppo_policy
+    from baselines.policy_loading import load_ppo_policy
 
     env = gym.make("MovingPadLanding-v0", scenario="airborne_random", obs_mode="state",
                    max_episode_steps=30)  # physical actions, as in the evaluation
@@ -227,7 +235,7 @@ def test_ppo_policy_normalises_and_rescales(runs):
 
 
 def test_ppo_policy_in_the_evaluation_protocol(runs):
-    from baselines.train import load_ppo_policy, ppo_observation_mode
+    from baselines.policy_loading import load_ppo_policy, ppo_observation_mode
 
     model_path = runs["sensors"][0]
     assert ppo_observation_mode(model_path) == "sensors"
@@ -242,7 +250,7 @@ def test_ppo_policy_in_the_evaluation_protocol(runs):
 
 
 def test_ppo_policy_errors(runs, tmp_path):
-    from baselines.train import load_ppo_policy
+    from baselines.policy_loading import load_ppo_policy
 
     sensors_env = gym.make("MovingPadLanding-v0", obs_mode="sensors")
     with pytest.raises(ValueError, match=r"trained on obs_mode='state'.*obs_mode='sensors'"):
@@ -444,8 +452,6 @@ def test_init_log_std_resets_the_loaded_action_std(runs, tmp_path, monkeypatch):
 
 
 def test_init_log_std_out_of_range_names_the_key(tmp_path):
-    from baselines.ppo_config import load_hyperparameters
-
     config = write(tmp_path, TINY.format(obs_mode="state") + "  init_log_std: 5.0\n")
     with pytest.raises(ValueError, match="init_log_std"):
         load_hyperparameters(config)
