@@ -11,8 +11,10 @@ the teacher's action, so the student learns to recover from its own mistakes:
   student otherwise; the teacher keeps observing (its estimators and mission tree run on
   every step) so its label is always what it would do from there;
 * the student is an SB3 PPO actor (``MultiInputPolicy``) on the learner observation of
-  :mod:`uav_land_env.wrappers`; its action mean is fitted to the labels by mean squared
-  error in physical units (m/s, rad/s), on all data so far;
+  :mod:`uav_land_env.wrappers`, and acts in the same heading frame (the teacher's ENU
+  setpoints are rotated into it for the labels); its action mean is fitted to the labels
+  by mean squared error in physical units (m/s, rad/s), on all data so far (``epochs``
+  passes, at least ``min_gradient_steps`` batches);
 * the **curriculum** is a list of levels of mixture components. The next level joins the
   mixture once the student's measured success over the active components reaches
   ``advance_at_success`` (or after ``max_iterations_per_level``). Within the active ones,
@@ -51,7 +53,12 @@ import numpy as np
 
 from baselines.imitation_config import ImitationConfig, MixtureComponent, load_imitation_config
 from uav_land_env import ENV_ID
-from uav_land_env.wrappers import LearnerFeatures, LearnerObservation
+from uav_land_env.wrappers import (
+    LearnerFeatures,
+    LearnerObservation,
+    heading_action_to_world,
+    world_action_to_heading,
+)
 
 RL_EXTRA_HINT = "imitation needs stable-baselines3 and torch: pip install -e '.[rl]'"
 #: Training episodes are seeded from here on, selection episodes from the next base: both
@@ -198,11 +205,13 @@ class Episodes:
             if label or by_teacher:
                 teacher_action, _ = self.teacher.predict(obs, episode_start=start)
             start = False
+            yaw = features.heading_yaw_rad  # the student acts in this heading frame
             if label:
                 for key, value in learner.items():
                     rows[key].append(value)
-                labels.append(teacher_action)
-            action = teacher_action if by_teacher else student.act(learner)
+                labels.append(world_action_to_heading(teacher_action, yaw))
+            action = (teacher_action if by_teacher
+                      else heading_action_to_world(student.act(learner), yaw))
             obs, _, terminated, truncated, info = env.step(action)
             if terminated or truncated:
                 outcome = info.get("outcome") or "timeout"

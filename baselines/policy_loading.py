@@ -145,6 +145,8 @@ class PPOPolicy:
                                            deterministic=deterministic)
         if self._rescale:
             action = (self._env_mid + (action - self._model_mid) * self._scale).astype(np.float32)
+        if self.learner_features is not None:  # the model acts in its heading frame
+            action = self.learner_features.to_world(action)
         return action, state
 
 

@@ -145,3 +145,43 @@ def test_wrong_modes_are_refused():
         learner_observation_space("rgb")
     with pytest.raises(ValueError, match="control_dt_s"):
         LearnerFeatures("sensors", 0.0)
+
+
+def test_actions_are_in_the_heading_frame():
+    """Forward in the heading frame is the drone's nose direction in ENU."""
+    from uav_land_env.wrappers import heading_action_to_world, world_action_to_heading
+
+    forward = np.array([2.0, 0.0, 0.5, 0.1], dtype=np.float32)
+    np.testing.assert_allclose(heading_action_to_world(forward, math.pi / 2),
+                               [0.0, 2.0, 0.5, 0.1], atol=1e-6)
+    batch = heading_action_to_world(np.stack([forward, forward]), np.array([0.0, math.pi]))
+    np.testing.assert_allclose(batch, [[2.0, 0.0, 0.5, 0.1], [-2.0, 0.0, 0.5, 0.1]], atol=1e-6)
+    world = np.array([0.3, -1.2, 0.0, 0.0])
+    np.testing.assert_allclose(heading_action_to_world(world_action_to_heading(world, 0.7), 0.7),
+                               world, atol=1e-6)
+
+
+def test_the_wrapper_steps_the_env_with_the_world_frame_setpoint():
+    """A wrapped env stepped with a heading-frame action equals the raw env stepped with its
+    ENU rotation: same seed, same observations."""
+    from uav_land_env.wrappers import heading_action_to_world
+
+    overrides = {"task.drone_start_yaw_rad": 1.2}
+    wrapped = LearnerObservation(gym.make("MovingPadLanding-v0", overrides=overrides))
+    raw_env = gym.make("MovingPadLanding-v0", overrides=overrides)
+    wrapped.reset(seed=4)
+    raw_env.reset(seed=4)
+    reference = LearnerFeatures("sensors", 0.05)
+    action = np.array([1.0, 0.5, 1.5, 0.0], dtype=np.float32)
+    for _ in range(40):
+        yaw = wrapped.features.heading_yaw_rad
+        obs, *_ = wrapped.step(action)
+        raw, *_ = raw_env.step(heading_action_to_world(action, yaw))
+    expected = reference(raw)
+    np.testing.assert_allclose(obs["drone_velocity_mps"], expected["drone_velocity_mps"],
+                               atol=1e-6)
+    assert abs(wrapped.features.heading_yaw_rad - 1.2) < 0.3  # it was not the world frame
+    with pytest.raises(ValueError, match="shape"):
+        wrapped.step(np.zeros(3, np.float32))
+    wrapped.close()
+    raw_env.close()

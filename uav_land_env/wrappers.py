@@ -48,6 +48,13 @@ pad_velocity_mps                 2      the pad's velocity from successive detec
 ``pad_velocity_mps`` (2), ``pad_heading`` (2, cos and sin of the rover yaw minus the drone
 yaw) and ``rover_yaw_rate_radps`` (1).
 
+**Actions are in the heading frame too**: ``[v_forward, v_left, v_up, yaw_rate]`` (m/s,
+rad/s). A frame-invariant policy cannot know which way east is, so it cannot command an
+ENU velocity; the wrapper turns its action into the env's ENU setpoint with the same yaw
+its observation was expressed in (:func:`heading_action_to_world`). The action space is
+the env's: its horizontal bounds are equal on x and y, so the rotation keeps their meaning
+(the autopilot limits the horizontal speed norm in any case).
+
 The memory features make the wrapper stateful: :meth:`LearnerFeatures.reset` starts an
 episode. Policies that see raw observations (``uav-land evaluate --policy ppo:PATH``) keep
 one :class:`LearnerFeatures` per batch slot through :class:`BatchedLearnerFeatures`::
@@ -133,6 +140,22 @@ def learner_obs_mode_of(space: gym.spaces.Space) -> str | None:
     return next((mode for mode, layout in LEARNER_LAYOUTS.items() if set(layout) == keys), None)
 
 
+def heading_action_to_world(action: np.ndarray, yaw_rad: Any) -> np.ndarray:
+    """``[v_forward, v_left, v_up, yaw_rate]`` (one action or ``(n, 4)`` with ``n`` yaws)
+    as the env's ENU ``[vx, vy, vz, yaw_rate]``."""
+    action = np.asarray(action)
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    out = action.astype(np.float32, copy=True)
+    out[..., 0] = c * action[..., 0] - s * action[..., 1]
+    out[..., 1] = s * action[..., 0] + c * action[..., 1]
+    return out
+
+
+def world_action_to_heading(action: np.ndarray, yaw_rad: Any) -> np.ndarray:
+    """The inverse of :func:`heading_action_to_world`."""
+    return heading_action_to_world(action, -np.asarray(yaw_rad))
+
+
 def _heading(c: float, s: float, x: float, y: float) -> tuple[float, float]:
     """World (x, y) rotated into the heading frame of yaw (cos c, sin s)."""
     return c * x + s * y, -s * x + c * y
@@ -174,6 +197,7 @@ class LearnerFeatures:
             self._slices[key] = slice(offset, offset + size)
             offset += size
         self.size = offset
+        self.heading_yaw_rad = 0.0  # the yaw the last observation was expressed in
         self.reset()
 
     def reset(self) -> None:
@@ -199,6 +223,7 @@ class LearnerFeatures:
     def _drone(self, obs: Mapping[str, Any]) -> tuple[list[float], float, float, float]:
         """The common features, and the drone's yaw with its cosine and sine."""
         yaw, down = _yaw_and_down(obs["drone_quaternion_xyzw"])
+        self.heading_yaw_rad = yaw
         c, s = math.cos(yaw), math.sin(yaw)
         px, py, pz = (float(v) for v in obs["drone_position_m"])
         vx, vy, vz = (float(v) for v in obs["drone_velocity_mps"])
@@ -331,13 +356,22 @@ class BatchedLearnerFeatures:
             if starts[i]:
                 self.slots[i].reset()
             rows.append(self.slots[i]({k: v[i] for k, v in obs.items()} if batched else obs))
+        self._batched, self._n = batched, n
         if not batched:
             return rows[0]
         return {key: np.stack([row[key] for row in rows]) for key in rows[0]}
 
+    def to_world(self, action: np.ndarray) -> np.ndarray:
+        """Heading-frame actions for the last observations as ENU setpoints."""
+        if np.ndim(action) == 1:
+            return heading_action_to_world(action, self.slots[0].heading_yaw_rad)
+        yaws = np.array([slot.heading_yaw_rad for slot in self.slots[:len(action)]])
+        return heading_action_to_world(action, yaws)
+
 
 class LearnerObservation(gym.Wrapper):
-    """Gives the learner observation (module docstring) instead of the env's own.
+    """Gives the learner observation (module docstring) instead of the env's own, and takes
+    heading-frame actions.
 
     The wrapped env must have ``obs_mode`` ``"sensors"`` or ``"state"``; the learner
     observation of ``state`` is for state-based RL and debugging (it reads truth).
@@ -358,5 +392,7 @@ class LearnerObservation(gym.Wrapper):
         return self.features(obs), info
 
     def step(self, action):
+        if np.shape(action) == (4,):  # anything else: the env's own error names the problem
+            action = heading_action_to_world(action, self.features.heading_yaw_rad)
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self.features(obs), reward, terminated, truncated, info

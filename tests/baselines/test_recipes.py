@@ -376,7 +376,11 @@ def learner_model(tmp_path_factory):
 def test_ppo_policy_turns_raw_observations_into_learner_features(learner_model):
     from baselines.policy_loading import load_ppo_policy, ppo_observation_mode
     from baselines.training_envs import make_vec_env
-    from uav_land_env.wrappers import LearnerObservation, learner_obs_mode_of
+    from uav_land_env.wrappers import (
+        LearnerObservation,
+        heading_action_to_world,
+        learner_obs_mode_of,
+    )
 
     assert ppo_observation_mode(learner_model) == "sensors"
     raw_env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="airborne_random")
@@ -394,9 +398,11 @@ def test_ppo_policy_turns_raw_observations_into_learner_features(learner_model):
             action, _ = policy.predict(raw, episode_start=start, deterministic=True)
             expected, _ = policy.model.predict(policy.normalizer.normalize_obs(features),
                                                deterministic=True)
-            np.testing.assert_allclose(action, expected * raw_env.action_space.high, rtol=1e-5)
+            heading = expected * raw_env.action_space.high  # the model acts in its heading
+            world = heading_action_to_world(heading, wrapped.features.heading_yaw_rad)  # frame
+            np.testing.assert_allclose(action, world, rtol=1e-5, atol=1e-6)
             raw, *_ = raw_env.step(action)
-            features, *_ = wrapped.step(action)
+            features, *_ = wrapped.step(heading)
     # Batched: slot i restarts where episode_start[i] is true.
     first, _ = raw_env.reset(seed=10)
     batch = {k: np.stack([v, v]) for k, v in first.items()}
