@@ -4,6 +4,7 @@ Subcommands:
   evaluate    run the evaluation protocol (default: the reference MPC policy on
               seed_straight, 5 episodes), print a table, write JSON/CSV/Markdown
   train       PPO with stable-baselines3 from a hyperparameter file (configs/ppo/AGENT/*.yaml)
+  imitate     DAgger from the reference policy into a learned student
   reproduce   run a shipped agent's recipe (configs/ppo/AGENT/recipe.yaml) part by part
   compare     evaluation files in, one Markdown/CSV table and a chart out
   plots       the five reference plots of one logged episode (trajectory, velocity
@@ -154,6 +155,17 @@ def build_parser() -> argparse.ArgumentParser:
     add_distill_arguments(p_distill)
     p_distill.set_defaults(func=lambda args: run_distill(
         args, "uav-land distill " + " ".join(sys.argv[2:])))
+    from baselines.imitate import add_imitate_arguments, run_imitate
+
+    p_imitate = sub.add_parser(
+        "imitate", help="DAgger: a learned student imitates the reference policy",
+        description="Train a student (an SB3 PPO actor on the frame-invariant learner "
+                    "observation) by DAgger from the reference policy, over a scenario "
+                    "mixture with a success-driven curriculum; fine-tune it afterwards "
+                    "with train --init-model.")
+    add_imitate_arguments(p_imitate)
+    p_imitate.set_defaults(func=lambda args: run_imitate(
+        args, "uav-land imitate " + " ".join(sys.argv[2:])))
     from baselines.recipes import add_reproduce_arguments, run_reproduce
 
     p_reproduce = sub.add_parser(

@@ -274,8 +274,7 @@ def _budget(part: RecipePart, scale: float) -> dict[str, Any]:
 def _command(part: RecipePart, out_dir: Path, init_model: Path | None,
              arguments: dict[str, Any]) -> str:
     """The command line that runs the part by hand."""
-    words = (["python", "-m", "baselines.imitate"] if part.kind == "imitate"
-             else ["uav-land", part.kind])
+    words = ["uav-land", part.kind]
     if part.kind == "distill":
         words += ["--teacher", arguments["teacher"]]
     words += ["--config", _shown(part.config)]

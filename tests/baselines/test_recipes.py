@@ -273,7 +273,7 @@ def test_imitate_parts_are_dispatched_to_baselines_imitate(tmp_path, monkeypatch
     recipe = load_recipe(folder)
     planned = plan_recipe(recipe, tmp_path / "out", timesteps_scale=0.05)
     assert planned[0].kwargs == {"iterations": 2, "seed": 4, "episodes": 5}  # 100 x 0.05
-    assert planned[0].command.startswith("python -m baselines.imitate --config ")
+    assert planned[0].command.startswith("uav-land imitate --config ")
     model = run_recipe(recipe, tmp_path / "out", timesteps_scale=0.05, progress=False,
                        log=lambda _: None)
     assert calls == [dict(config="imitate.yaml", init_model=None, seed=4, iterations=2,
