@@ -121,3 +121,39 @@ def test_missing_file_and_init_model_are_refused(tmp_path: Path) -> None:
 
 def test_training_seeds_are_not_the_protocols() -> None:
     assert IMITATION_SEED_BASE > 100_000
+
+
+def test_a_sensors_student_never_reads_privileged_information(tmp_path: Path, monkeypatch):
+    """At evaluation the student gets the sensors observation and nothing else: the env is
+    a sensors env, the model's inputs are the sensors learner features (no truth keys), and
+    the evaluation runs with the privileged observation made to fail if anyone reads it."""
+    from baselines.evaluate import evaluate
+    from baselines.policy_loading import ppo_observation_mode
+    from uav_land_env.env import MovingPadLandingEnv
+    from uav_land_env.wrappers import LEARNER_LAYOUTS
+
+    model = imitate(_write(tmp_path, TINY.format(obs_mode="sensors")), tmp_path / "out",
+                    progress=False, iterations=1, episodes_per_iteration=1)
+    assert ppo_observation_mode(model) == "sensors"
+
+    def forbidden(self):
+        raise AssertionError("the privileged observation was read during evaluation")
+
+    monkeypatch.setattr(MovingPadLandingEnv, "privileged_observation", forbidden)
+    seen_keys: list[set[str]] = []
+    real_predict = __import__("stable_baselines3").PPO.predict
+
+    def spy(self, observation, *args, **kwargs):
+        seen_keys.append(set(observation))
+        return real_predict(self, observation, *args, **kwargs)
+
+    monkeypatch.setattr("stable_baselines3.PPO.predict", spy)
+    # A short episode: the scenario ends it out of bounds once the drone is 12 m from the
+    # rover (the untrained student would otherwise fly the whole 2 min time limit).
+    scenario = _write(tmp_path, "rover:\n  speed_mps: 2.0\ntask:\n  max_rover_distance_m: 12.0\n",
+                      "short.yaml")
+    (record,) = evaluate(f"ppo:{model}", str(scenario), episodes=1, progress=False)
+    assert record.steps > 20 and len(seen_keys) == record.steps
+    assert all(keys == set(LEARNER_LAYOUTS["sensors"]) for keys in seen_keys)
+    assert not set(LEARNER_LAYOUTS["sensors"]) & {"pad_offset_m", "relative_position_m",
+                                                  "rover_position_m"}
