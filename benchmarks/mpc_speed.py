@@ -12,9 +12,16 @@ Three ways of solving the same QP on the same closed-loop-like sequence of state
 The sequence is a tracking run (the seed's scenario, harder): the rover starts 5 m, 5 m
 away at 0.5 m/s and speeds up to 8 m/s while weaving; the drone descends from 8 m to
 0.6 m, yaws with the rover, flies the MPC's commands through a first-order velocity lag and
-sees the tag with noise; every 12.5 s the relative position jumps by 3 m (a tag re-fix or
-a gust). It is generated once in closed loop, then replayed to each solver,
-so warm starts see the slowly varying states of a real run.
+sees the tag with noise, its own velocity with noise and the rover's turn rate with IMU
+noise; every 12.5 s the relative position jumps by 3 m (a tag re-fix or a gust). It is
+generated once in closed loop, then replayed to each solver, so warm starts see the slowly
+varying states of a real run. The CVXPY problems are the same QP as ``FovMpc``'s (the
+lagged drone and the turning target of ``controllers/mpc.py``); the target's displacement
+and the feed-forward, which depend on the turn rate nonlinearly, are computed with numpy
+each step and passed as parameters.
+
+(a0) is ``FovMpc`` with the seed's model (no lag, straight-line target) on the same
+sequence, alternating with (a): the cost of the lag and turn model, measured in one run.
 
 Run from the repository root::
 
@@ -30,7 +37,7 @@ import math
 import platform
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +46,14 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
-from controllers.mpc import FovMpc, MpcConfig, camera_footprint_bound_m, vertical_fov_rad  # noqa: E402
+from controllers.mpc import (  # noqa: E402
+    FovMpc,
+    MpcConfig,
+    camera_footprint_bound_m,
+    lag_coefficients,
+    steady_turn_feedforward,
+    vertical_fov_rad,
+)
 
 try:
     import cvxpy as cp
@@ -56,8 +70,10 @@ except ImportError:  # pragma: no cover - progress bars are optional
 
 HFOV_RAD = 1.74
 VFOV_RAD = vertical_fov_rad(HFOV_RAD, 640, 480)
-VELOCITY_LAG_S = 0.15
-"""Time constant of the drone's horizontal velocity response to a command."""
+IMU_NOISE_RADPS = 0.02
+"""White noise on the rover yaw rate the sequence feeds the MPC (the env's IMU default)."""
+VELOCITY_NOISE_MPS = 0.03
+"""White noise on the drone velocity the sequence feeds the MPC (the env's odometry)."""
 GOALS = {
     "median_ms": 0.3,
     "p99_ms": 1.0,
@@ -73,11 +89,16 @@ JUMP_M = 3.0
 OUTPUT_DIR = REPO_ROOT / "results" / "benchmarks"
 
 
-def tracking_sequence(config: MpcConfig, steps: int, seed: int) -> list[tuple[np.ndarray, ...]]:
-    """MPC inputs ``(x0, v_tag, u_prev, b)`` of a closed-loop tracking run, one per step."""
+def tracking_sequence(config: MpcConfig, steps: int, seed: int) -> list[tuple]:
+    """MPC inputs ``(x0, v_tag, u_prev, b, v0, omega)`` of a closed-loop tracking run.
+
+    The drone's velocity follows the command through the MPC's own lag
+    (``config.velocity_lag_s``) plus noise.
+    """
     rng = np.random.default_rng(seed)
     mpc = FovMpc(config)
     dt = config.dt_s
+    lag_a, lag_beta = lag_coefficients(dt, config.velocity_lag_s)
     rover_position = np.array([5.0, 5.0])
     drone_position = np.zeros(2)
     drone_velocity = np.zeros(2)
@@ -91,6 +112,7 @@ def tracking_sequence(config: MpcConfig, steps: int, seed: int) -> list[tuple[np
         ramp = min(1.0, t / (0.4 * duration_s))
         speed = 0.5 + 7.5 * ramp * ramp * (3.0 - 2.0 * ramp)  # smoothstep 0.5 -> 8 m/s
         heading = 0.8 + 0.3 * math.sin(2.0 * math.pi * t / 50.0)
+        heading_rate = 0.3 * 2.0 * math.pi / 50.0 * math.cos(2.0 * math.pi * t / 50.0)
         rover_velocity = speed * np.array([math.cos(heading), math.sin(heading)])
         height = 8.0 - 7.4 * step / max(1, steps - 1)
         # Tag-relative measurement and an EMA-smoothed velocity estimate, as in the seed.
@@ -99,13 +121,15 @@ def tracking_sequence(config: MpcConfig, steps: int, seed: int) -> list[tuple[np
             0.15 * (rover_velocity + rng.normal(0.0, 0.3, 2)) + 0.85 * smoothed_velocity
         )
         bound = camera_footprint_bound_m(height, HFOV_RAD, VFOV_RAD, heading)
-        case = (measured, smoothed_velocity.copy(), command.copy(), bound)
+        case = (measured, smoothed_velocity.copy(), command.copy(), bound,
+                drone_velocity + rng.normal(0.0, VELOCITY_NOISE_MPS, 2),
+                heading_rate + float(rng.normal(0.0, IMU_NOISE_RADPS)))
         cases.append(case)
         command = mpc.solve(*case).command_mps.copy()
-        drone_velocity += (command - drone_velocity) * (dt / VELOCITY_LAG_S) + rng.normal(
+        drone_position = drone_position + lag_beta * drone_velocity + (dt - lag_beta) * command
+        drone_velocity = lag_a * drone_velocity + (1.0 - lag_a) * command + rng.normal(
             0.0, 0.05, 2
         )
-        drone_position = drone_position + drone_velocity * dt
         if step > 0 and step % jump_every_steps == 0:  # the tag estimate re-fixes, or a gust
             angle = rng.uniform(0.0, 2.0 * math.pi)
             drone_position = drone_position + JUMP_M * np.array([math.cos(angle), math.sin(angle)])
@@ -113,35 +137,68 @@ def tracking_sequence(config: MpcConfig, steps: int, seed: int) -> list[tuple[np
     return cases
 
 
+PARAMETER_NAMES = ("x0", "v0", "u_prev", "bound", "displacement", "feedforward")
+
+
+def model_data(config: MpcConfig, case: tuple) -> dict[str, np.ndarray]:
+    """The QP's data for one case: the measured vectors, the target's displacement over each
+    step (N, 2) and the feed-forward ``u_ff[-1..N-1]`` (N + 1, 2), computed with numpy."""
+    x0, v_tag, u_prev, bound, v0, yaw_rate = case
+    n, dt = config.horizon_steps, config.dt_s
+    theta = yaw_rate * dt
+    angles = theta * np.arange(-1, n)
+    cos, sin = np.cos(angles), np.sin(angles)
+    u_bar, _ = steady_turn_feedforward(v_tag, yaw_rate, dt, config.velocity_lag_s)
+    feedforward = np.stack([cos * u_bar[0] - sin * u_bar[1], sin * u_bar[0] + cos * u_bar[1]], 1)
+    # S = integral_0^dt Rot(omega t) dt = [[sin, -(1 - cos)], [1 - cos, sin]] / omega.
+    if abs(theta) > 1e-9:
+        along, across = math.sin(theta) / yaw_rate, (1.0 - math.cos(theta)) / yaw_rate
+    else:
+        along, across = dt, 0.0
+    step0 = np.array([along * v_tag[0] - across * v_tag[1], across * v_tag[0] + along * v_tag[1]])
+    cos, sin = cos[1:], sin[1:]
+    displacement = np.stack([cos * step0[0] - sin * step0[1], sin * step0[0] + cos * step0[1]], 1)
+    return {"x0": x0, "v0": v0, "u_prev": u_prev, "bound": bound,
+            "displacement": displacement, "feedforward": feedforward}
+
+
 def cvxpy_problem(config: MpcConfig) -> tuple[cp.Problem, dict[str, cp.Parameter], cp.Variable]:
-    """The MPC QP in CVXPY, parametrised in ``x0``, ``v_tag``, ``u_prev`` and ``b`` (DPP)."""
-    x0, v_tag, u_prev = cp.Parameter(2), cp.Parameter(2), cp.Parameter(2)
-    bound = cp.Parameter(2, nonneg=True)
-    problem, u = vectorised_transcription(config, x0, v_tag, u_prev, bound)
-    return problem, {"x0": x0, "v_tag": v_tag, "u_prev": u_prev, "bound": bound}, u
+    """The MPC QP in CVXPY, parametrised in the data of :func:`model_data` (DPP)."""
+    n = config.horizon_steps
+    parameters = {
+        "x0": cp.Parameter(2), "v0": cp.Parameter(2), "u_prev": cp.Parameter(2),
+        "bound": cp.Parameter(2, nonneg=True), "displacement": cp.Parameter((n, 2)),
+        "feedforward": cp.Parameter((n + 1, 2)),
+    }
+    problem, u = vectorised_transcription(config, **parameters)
+    return problem, parameters, u
 
 
 def vectorised_transcription(
-    config: MpcConfig, x0, v_tag, u_prev, bound
+    config: MpcConfig, x0, v0, u_prev, bound, displacement, feedforward
 ) -> tuple[cp.Problem, cp.Variable]:
     """The QP with whole-horizon expressions; the data may be constants or Parameters."""
     n, dt = config.horizon_steps, config.dt_s
+    a, beta = lag_coefficients(dt, config.velocity_lag_s)
     u = cp.Variable((n, 2))
     x = cp.Variable((n + 1, 2))
+    v = cp.Variable((n + 1, 2))
     s = cp.Variable((n, 2), nonneg=True)
     ones = np.ones((n, 1))
-    v_rows = ones @ cp.reshape(v_tag, (1, 2), order="C")
     b_rows = ones @ cp.reshape(bound, (1, 2), order="C")
-    previous = cp.vstack([cp.reshape(u_prev, (1, 2), order="C"), u[:-1]])
+    deviation = u - feedforward[1:]
+    previous = cp.vstack([cp.reshape(u_prev, (1, 2), order="C"), u[:-1]]) - feedforward[:-1]
     cost = (
         config.position_weight * cp.sum_squares(x[1:])
-        + config.effort_weight * cp.sum_squares(u - v_rows)
-        + config.rate_weight * cp.sum_squares(u - previous)
+        + config.effort_weight * cp.sum_squares(deviation)
+        + config.rate_weight * cp.sum_squares(deviation - previous)
         + config.slack_weight * cp.sum(s)
     )
     constraints = [
         x[0] == x0,
-        x[1:] == x[:-1] + dt * (u - v_rows),
+        v[0] == v0,
+        v[1:] == a * v[:-1] + (1.0 - a) * u,
+        x[1:] == x[:-1] + beta * v[:-1] + (dt - beta) * u - displacement,
         cp.abs(u) <= config.max_speed_mps,
         x[1:] <= b_rows + s,
         x[1:] >= -b_rows - s,
@@ -150,25 +207,30 @@ def vectorised_transcription(
 
 
 def reference_style_transcription(
-    config: MpcConfig, x0, v_tag, u_prev, bound
+    config: MpcConfig, x0, v0, u_prev, bound, displacement, feedforward
 ) -> tuple[cp.Problem, cp.Variable]:
     """The QP as the reference node wrote it every control tick: a loop over the horizon
     adding ``quad_form`` terms and per-step constraints (this is what CVXPY re-canonicalises)."""
     n, dt = config.horizon_steps, config.dt_s
+    a, beta = lag_coefficients(dt, config.velocity_lag_s)
     q, r, r_diff = (
         w * np.eye(2) for w in (config.position_weight, config.effort_weight, config.rate_weight)
     )
     u = cp.Variable((2, n))
     x = cp.Variable((2, n + 1))
+    v = cp.Variable((2, n + 1))
     s = cp.Variable((2, n))
     cost = 0
-    constraints = [x[:, 0] == x0]
+    constraints = [x[:, 0] == x0, v[:, 0] == v0]
     for k in range(n):
-        previous = u_prev if k == 0 else u[:, k - 1]
-        cost += cp.quad_form(x[:, k + 1], q) + cp.quad_form(u[:, k] - v_tag, r)
-        cost += cp.quad_form(u[:, k] - previous, r_diff) + config.slack_weight * cp.sum(s[:, k])
+        deviation = u[:, k] - feedforward[k + 1]
+        previous = (u_prev if k == 0 else u[:, k - 1]) - feedforward[k]
+        cost += cp.quad_form(x[:, k + 1], q) + cp.quad_form(deviation, r)
+        cost += cp.quad_form(deviation - previous, r_diff)
+        cost += config.slack_weight * cp.sum(s[:, k])
         constraints += [
-            x[:, k + 1] == x[:, k] + dt * (u[:, k] - v_tag),
+            v[:, k + 1] == a * v[:, k] + (1.0 - a) * u[:, k],
+            x[:, k + 1] == x[:, k] + beta * v[:, k] + (dt - beta) * u[:, k] - displacement[k],
             cp.abs(u[:, k]) <= config.max_speed_mps,
             x[:, k + 1] <= bound + s[:, k],
             x[:, k + 1] >= -bound - s[:, k],
@@ -209,19 +271,24 @@ def time_a_and_b(config: MpcConfig, cases, block_steps: int) -> dict[str, np.nda
     estimators between two MPC calls of a real control loop would.
     """
     mpc = FovMpc(config)
+    seed_mpc = FovMpc(replace(config, velocity_lag_s=0.0))
     problem, parameters, u = cvxpy_problem(config)
     options = osqp_options(config)
-    names = ("x0", "v_tag", "u_prev", "bound")
 
     def solve_b(case) -> np.ndarray:
-        for name, value in zip(names, case, strict=True):
+        for name, value in model_data(config, case).items():
             parameters[name].value = value
         problem.solve(solver=cp.OSQP, warm_start=True, **options)
         return _first_command(config, problem, u, case[2])
 
-    mpc.solve(*cases[0])  # the same warm-up for both; (b) compiles its DPP problem here
+    def solve_a0(case) -> np.ndarray:
+        return seed_mpc.solve(*case[:4]).command_mps  # no lag, straight line
+
+    mpc.solve(*cases[0])  # the same warm-up for all; (b) compiles its DPP problem here
+    solve_a0(cases[0])
     solve_b(cases[0])
     times_a, times_b = np.empty(len(cases)), np.empty(len(cases))
+    times_a0 = np.empty(len(cases))
     commands_a, commands_b = np.empty((len(cases), 2)), np.empty((len(cases), 2))
     label = f"(a) + (b), blocks of {block_steps}"
     for first in tqdm(range(0, len(cases), block_steps), desc=label, leave=False):
@@ -232,10 +299,15 @@ def time_a_and_b(config: MpcConfig, cases, block_steps: int) -> dict[str, np.nda
             times_a[i] = time.perf_counter() - start
         for i in block:
             start = time.perf_counter()
+            solve_a0(cases[i])
+            times_a0[i] = time.perf_counter() - start
+        for i in block:
+            start = time.perf_counter()
             commands_b[i] = solve_b(cases[i])
             times_b[i] = time.perf_counter() - start
     return {
         "times_a": times_a,
+        "times_a0": times_a0,
         "times_b": times_b,
         "commands_a": commands_a,
         "commands_b": commands_b,
@@ -251,7 +323,7 @@ def time_rebuilt(config: MpcConfig, cases, transcription) -> tuple[np.ndarray, n
         tqdm(cases, desc=f"(c) rebuilt, {transcription.__name__}", leave=False)
     ):
         start = time.perf_counter()
-        problem, u = transcription(config, *case)
+        problem, u = transcription(config, **model_data(config, case))
         problem.solve(solver=cp.OSQP, **options)
         commands[i] = _first_command(config, problem, u, case[2])
         times[i] = time.perf_counter() - start
@@ -264,7 +336,7 @@ def interior_point_commands(config: MpcConfig, cases) -> np.ndarray:
     tight = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "tol_ktratio": 1e-10}
     commands = np.empty((len(cases), 2))
     for i, case in enumerate(cases):
-        for name, value in zip(("x0", "v_tag", "u_prev", "bound"), case, strict=True):
+        for name, value in model_data(config, case).items():
             parameters[name].value = value
         problem.solve(solver=cp.CLARABEL, **tight)
         commands[i] = u.value[0]
@@ -336,6 +408,8 @@ def main() -> None:
         "steps": args.steps,
         "seed": args.seed,
         "a_fov_mpc_osqp": {**a, "fallbacks": ab["fallbacks_a"]},
+        "a0_fov_mpc_seed_model": summary_ms(ab["times_a0"]),
+        "ratio_median_a_vs_a0": a["median_ms"] / summary_ms(ab["times_a0"])["median_ms"],
         "b_cvxpy_parametrised_osqp_warm": b,
         "cold_cache_step_interleaved": {
             "a_fov_mpc_osqp": summary_ms(ab_cold["times_a"]),
@@ -394,7 +468,7 @@ def _markdown(report: dict) -> str:
         return f"| {name} | {stats['samples']} | {numbers} |"
 
     lines = [
-        "# MPC solve time (N = 20, dt = 0.05 s)",
+        "# MPC solve time (N = 20, dt = 0.05 s, lagged drone, turning target)",
         "",
         f"Replayed closed-loop tracking sequence, {report['steps']} steps, seed {report['seed']} "
         "(rover 0.5 -> 8 m/s, drone 8 -> 0.6 m, a 3 m jump every 12.5 s): footprint bound "
@@ -406,6 +480,8 @@ def _markdown(report: dict) -> str:
         "| solver | samples | median (ms) | p99 (ms) | max (ms) |",
         "|---|---:|---:|---:|---:|",
         row("(a) FovMpc: OSQP direct, vectors updated, warm start", a),
+        row("(a0) FovMpc with the seed's model (no lag, no turn)",
+            report["a0_fov_mpc_seed_model"]),
         row("(b) CVXPY + Parameter (DPP), OSQP, warm start", b),
         row("(c) CVXPY rebuilt every step, reference-style loop, OSQP", c),
         row("(c2) CVXPY rebuilt every step, vectorised, OSQP", c2),
@@ -415,6 +491,8 @@ def _markdown(report: dict) -> str:
             cold["b_cvxpy_parametrised_osqp_warm"],
         ),
         "",
+        f"- The lag and turn model costs (a) / (a0) = {report['ratio_median_a_vs_a0']:.2f}x "
+        "in median solve time.",
         f"- Speed-up of (a), medians: {report['speedup_median_a_vs_b']:.1f}x vs (b), "
         f"{report['speedup_median_a_vs_c']:.0f}x vs (c), "
         f"{report['speedup_median_a_vs_c2']:.0f}x vs (c2); "

@@ -13,7 +13,11 @@ Reference formulas (``SEED_NOTES.md``):
   the reference versions descended unconditionally);
 * touchdown when ``h <= h_td + 0.1`` and ``|err| < touchdown_max_error_m`` (the seed's
   0.15 m let touchdowns land 10 cm off; 0.05 m is what a 3 cm median needs), the descent
-  holding at that gate height until then;
+  holding at that gate height until then; not in the seed: also only while the relative
+  speed is below ``touchdown_max_relative_speed_mps`` and the error predicted at contact,
+  ``|err + v_rel (h - h_td) / touchdown_speed|``, is inside the same gate; a committed
+  touchdown is aborted (back to the gate height) when the error or the relative speed
+  grows past ``touchdown_abort_error_m`` or ``touchdown_abort_relative_speed_mps``;
 * while the tag is lost during the descent, climb (``reacquire_climb_mps``) to regain it;
 * yaw rate ``clip(0.6 wrap(atan2(v) - yaw), +-0.4)`` when the rover moves faster than
   0.15 m/s, otherwise look-at control.
@@ -45,6 +49,11 @@ class GuidanceConfig:
       median 3-5 cm with it, about 1 cm without). Set 0.5 to get the seed's aim point.
     * ``touchdown_max_error_m`` 0.05 (seed 0.15), with the descent holding at the gate
       height until it is met.
+    * ``touchdown_max_relative_speed_mps``, ``touchdown_abort_error_m``,
+      ``touchdown_abort_relative_speed_mps``: the touchdown gate on the relative velocity,
+      and the abort of a committed touchdown that drifts (see :func:`touchdown_ready` and
+      :func:`touchdown_abort`). The abort thresholds sit above the gate's, so that a
+      commitment made at the gate is not revoked by the noise of the next measurement.
     * ``correction_speed_*``, ``reacquire_climb_mps``, ``contact_press_speed_mps``: a
       correction-speed cap near the pad, a climb to re-acquire a lost tag, and pressing the
       feet on the pad after contact (the seed's PX4 LAND + disarm did the latter).
@@ -64,6 +73,9 @@ class GuidanceConfig:
     touchdown_height_m: float = 0.2
     touchdown_height_margin_m: float = 0.1
     touchdown_max_error_m: float = 0.05
+    touchdown_max_relative_speed_mps: float = 0.25
+    touchdown_abort_error_m: float = 0.08
+    touchdown_abort_relative_speed_mps: float = 0.4
     lookahead_gain: float = 0.0
     lookahead_fov_fraction: float = 0.7
     funnel_min_error_m: float = 0.2
@@ -86,7 +98,8 @@ class GuidanceConfig:
                      "touchdown_height_m", "touchdown_max_error_m", "funnel_min_error_m",
                      "yaw_gain", "home_landing_radius_m", "home_descent_mps",
                      "reacquire_climb_mps", "correction_speed_base_mps", "contact_margin_m",
-                     "contact_press_speed_mps"):
+                     "contact_press_speed_mps", "touchdown_max_relative_speed_mps",
+                     "touchdown_abort_error_m", "touchdown_abort_relative_speed_mps"):
             check_positive(f"guidance.{name}", getattr(self, name))
         for name in ("chase_prediction_max_s", "touchdown_height_margin_m", "lookahead_gain",
                      "correction_speed_per_m", "descent_rate_per_m",
@@ -94,6 +107,19 @@ class GuidanceConfig:
             check_range(f"guidance.{name}", getattr(self, name), 0.0, 100.0)
         check_range("guidance.max_descent_rate_mps", self.max_descent_rate_mps, 0.0, 10.0)
         check_range("guidance.lookahead_fov_fraction", self.lookahead_fov_fraction, 0.0, 1.0)
+        if self.touchdown_abort_error_m <= self.touchdown_max_error_m:
+            raise ValueError(
+                "guidance.touchdown_abort_error_m must exceed guidance.touchdown_max_error_m "
+                f"({self.touchdown_abort_error_m:g} <= {self.touchdown_max_error_m:g}): a "
+                "touchdown committed at the gate would be aborted at once"
+            )
+        if self.touchdown_abort_relative_speed_mps <= self.touchdown_max_relative_speed_mps:
+            raise ValueError(
+                "guidance.touchdown_abort_relative_speed_mps must exceed "
+                "guidance.touchdown_max_relative_speed_mps "
+                f"({self.touchdown_abort_relative_speed_mps:g} <= "
+                f"{self.touchdown_max_relative_speed_mps:g})"
+            )
 
 
 def altitude_hold_mps(config: GuidanceConfig, altitude_m: float, target_m: float) -> float:
@@ -181,6 +207,10 @@ def limit_correction_mps(
     of a hard correction swings the body-fixed camera off the tag, and the recovery
     oscillates. Correcting at most ``correction_speed_base_mps + correction_speed_per_m h``
     keeps the tilt, and so the view, in check.
+
+    ``target_velocity_mps`` is the velocity the correction is measured from: the reference
+    pilot passes the MPC's feed-forward, which on a curve leads the pad velocity by the
+    autopilot lag; capping about the pad velocity would clip that lead.
     """
     limit = config.correction_speed_base_mps + config.correction_speed_per_m * max(height_m, 0.0)
     correction = np.asarray(command_mps, dtype=float) - target_velocity_mps
@@ -197,10 +227,57 @@ def reacquire_velocity_mps(config: GuidanceConfig, height_m: float) -> float:
     return config.reacquire_climb_mps
 
 
-def touchdown_ready(config: GuidanceConfig, error_m: float, height_m: float) -> bool:
-    """The reference's touchdown criteria: low enough and centred enough."""
+def touchdown_ready(
+    config: GuidanceConfig,
+    error_m: float,
+    height_m: float,
+    relative_velocity_mps: np.ndarray | None = None,
+    error_xy_m: np.ndarray | None = None,
+) -> bool:
+    """The touchdown criteria: low enough, centred enough, and not drifting off.
+
+    The reference's are the first two. With ``relative_velocity_mps`` (drone minus pad,
+    horizontal) the relative speed must also be below ``touchdown_max_relative_speed_mps``
+    and, with ``error_xy_m`` (drone minus aim point) too, the error predicted at contact,
+    :func:`predicted_contact_error_m`, must be inside the gate: the committed descent takes
+    ``(h - h_td) / touchdown_speed`` seconds, over which a drift carries the drone on.
+    """
     low = height_m <= config.touchdown_height_m + config.touchdown_height_margin_m
-    return low and error_m < config.touchdown_max_error_m
+    if not (low and error_m < config.touchdown_max_error_m):
+        return False
+    if relative_velocity_mps is None:
+        return True
+    if float(np.hypot(*relative_velocity_mps)) >= config.touchdown_max_relative_speed_mps:
+        return False
+    if error_xy_m is None:
+        return True
+    predicted = predicted_contact_error_m(config, error_xy_m, relative_velocity_mps, height_m)
+    return predicted < config.touchdown_max_error_m
+
+
+def predicted_contact_error_m(
+    config: GuidanceConfig,
+    error_xy_m: np.ndarray,
+    relative_velocity_mps: np.ndarray,
+    height_m: float,
+) -> float:
+    """``|err + v_rel t_c|``, ``t_c = (h - h_td) / touchdown_speed``: the error at contact
+    if the drift went on through the committed descent."""
+    time_to_contact_s = max(height_m - config.touchdown_height_m, 0.0) / (
+        config.touchdown_speed_mps)
+    predicted = np.asarray(error_xy_m, dtype=float) + time_to_contact_s * np.asarray(
+        relative_velocity_mps, dtype=float)
+    return float(np.hypot(*predicted))
+
+
+def touchdown_abort(config: GuidanceConfig, error_m: float, relative_speed_mps: float) -> bool:
+    """Whether a committed touchdown has drifted: the error or the relative speed grew.
+
+    The caller decides where an abort is still possible (clear of the pad) and climbs
+    back to the gate height, where the funnel takes over again.
+    """
+    return (error_m > config.touchdown_abort_error_m
+            or relative_speed_mps > config.touchdown_abort_relative_speed_mps)
 
 
 def yaw_rate_radps(

@@ -2,12 +2,14 @@
 
 This is the reference horizontal controller of the benchmark (the seed system's MPC, with the
 defects listed in ``SEED_NOTES.md`` fixed). Per step it solves, for the horizontal relative
-position ``x = p_drone - p_target`` (world frame, metres) and the drone's horizontal velocity
-command ``u`` (m/s), with the target velocity ``v_tag`` held constant over the horizon::
+position ``x = p_drone - p_target`` (world frame, metres), the drone's horizontal velocity
+``v`` and the velocity command ``u`` (m/s)::
 
-    minimise    sum_{k=0}^{N-1}  x[k+1]' Q x[k+1] + (u[k] - v_tag)' R (u[k] - v_tag)
-                                 + (u[k] - u[k-1])' R_diff (u[k] - u[k-1]) + W 1' s[k+1]
-    subject to  x[k+1] = x[k] + dt (u[k] - v_tag),     x[0] given, u[-1] = last command
+    minimise    sum_{k=0}^{N-1}  x[k+1]' Q x[k+1] + d[k]' R d[k]
+                                 + (d[k] - d[k-1])' R_diff (d[k] - d[k-1]) + W 1' s[k+1]
+    subject to  v[k+1] = a v[k] + (1 - a) u[k]
+                x[k+1] = x[k] + beta v[k] + (dt - beta) u[k] - S Rot(k theta) v_tag
+                x[0], v[0] given, d[k] = u[k] - u_ff[k], d[-1] = u[-1] - u_ff[-1]
                 -v_max <= u[k] <= v_max                 (hard, per axis)
                 -b - s[k+1] <= x[k+1] <= b + s[k+1],    s[k+1] >= 0   (soft, per axis)
 
@@ -15,15 +17,40 @@ with ``Q = q I``, ``R = r I``, ``R_diff = r_d I`` and ``b`` the per-world-axis c
 bound from :func:`camera_footprint_bound_m`. The L1 slack keeps the QP feasible when the tag
 already sits outside the bound (or the rover outruns ``v_max``) while pulling it back in.
 
-QP layout (condensed): the states are eliminated, ``x[k+1] = x[0] - (k+1) dt v_tag +
-dt sum_{j<=k} u[j]``, and the decision vector is ``z = [u(0..N-1), s(1..N)]``, each block
-stored step-major as ``(N, 2)`` (index ``2 k + axis``). Against the sparse form with the
-states as variables and the dynamics as equality rows, this halves the warm-started ADMM
-iterations on a tracking run (a change of ``x[0]`` no longer has to travel down a chain of
-equality rows), which outweighs its denser factor at N = 20. ``P`` and ``A`` are built once;
-:meth:`FovMpc.solve` only rewrites the vectors ``q`` (depends on ``x[0]``, ``v_tag`` and
-``u[-1]``) and ``l``/``u`` (depend on ``x[0]``, ``v_tag`` and ``b``), then solves
-warm-started from the previous solution.
+The drone: the autopilot's closed velocity loop as a first-order lag ``tau dv/dt = u - v``
+(``tau = MpcConfig.velocity_lag_s``), discretised exactly for a command held over each step:
+``a = exp(-dt / tau)`` and ``beta = tau (1 - a)``, the distance that the velocity state
+alone covers in one step. ``tau = 0`` is an instant velocity response (``a = beta = 0``).
+
+The target: a coordinated turn at the rate ``omega`` (the rover's IMU yaw rate), held over
+the horizon: its velocity ``Rot(omega t) v_tag`` turns at constant speed, ``theta = omega dt``
+per step, and ``S = integral_0^dt Rot(omega t) dt`` (``= dt I`` for ``omega = 0``) is the
+exact step of its position.
+
+The feed-forward: ``u_ff[k] = Rot(k theta) u_bar`` with ``v_ff[k] = Rot(k theta) v_bar``, the
+unique turning input and drone velocity that keep ``x`` constant, from
+
+    Rot(theta) v_bar = a v_bar + (1 - a) u_bar,     beta v_bar + (dt - beta) u_bar = S v_tag
+
+(:func:`steady_turn_feedforward`). The effort and rate terms penalise the deviation
+``d`` from it, not from ``v_tag``: with ``e = v - v_ff`` the error dynamics
+``x[k+1] = x[k] + beta e[k] + (dt - beta) d[k]``, ``e[k+1] = a e[k] + (1 - a) d[k]`` are
+time-invariant whatever ``v_tag`` and ``omega`` are, so a pad on a circle is tracked with no
+steady offset up to the speed bound, and the unconstrained solution is the feed-forward plus
+a fixed linear feedback of ``(x, e, d[-1])``. With ``tau = 0`` and ``omega = 0`` all of this
+is the seed's model, ``x[k+1] = x[k] + dt (u[k] - v_tag)`` with costs on ``u - v_tag``.
+
+QP layout (condensed): the states are eliminated, ``x[k+1] = c[k] + sum_{j<=k} G[k-j] u[j]``
+with ``G[m] = dt - beta a^m`` and the free response
+``c[k] = x[0] + beta (1 - a^(k+1)) / (1 - a) v[0] - sum_{m<=k} S Rot(m theta) v_tag``, and
+the decision vector is ``z = [u(0..N-1), s(1..N)]``, each block stored step-major as
+``(N, 2)`` (index ``2 k + axis``). Against the sparse form with the states as variables and
+the dynamics as equality rows, this halves the warm-started ADMM iterations on a tracking
+run (a change of ``x[0]`` no longer has to travel down a chain of equality rows), which
+outweighs its denser factor at N = 20. ``P`` and ``A`` depend on ``tau`` only and are built
+once; :meth:`FovMpc.solve` only rewrites the vectors ``q`` (depends on ``c`` and ``u_ff``)
+and ``l``/``u`` (depend on ``c`` and ``b``), then solves warm-started from the previous
+solution.
 
 The hard input bound is also enforced on the output by clipping: ADMM meets constraints only
 to its tolerance, and ``|command| <= max_speed_mps`` is a guarantee callers may rely on.
@@ -62,6 +89,11 @@ _REFINE_FACTOR = 0.01
 """Tolerance factor of the re-solve after a failed polish (see :meth:`FovMpc._refine`)."""
 
 
+#: The time constant of the simulated autopilot's closed velocity loop (s), identified by
+#: the step test described at :attr:`MpcConfig.velocity_lag_s`.
+IDENTIFIED_VELOCITY_LAG_S = 0.36
+
+
 @dataclass(frozen=True)
 class MpcConfig:
     """Weights, horizon, speed limit and OSQP settings of :class:`FovMpc`.
@@ -92,6 +124,25 @@ class MpcConfig:
     """W, the L1 penalty per metre of footprint-bound violation per step and axis."""
     max_speed_mps: float = 10.0
     """Hard per-axis bound on the horizontal velocity command."""
+    velocity_lag_s: float = 0.0
+    """tau, the time constant of the drone's velocity response to a command; 0 (the
+    default) makes the response instant, the seed's model. At most 5 s.
+    :data:`IDENTIFIED_VELOCITY_LAG_S` is the simulated autopilot's, which the reference
+    policy's pad-motion model uses (``ReferencePolicyConfig.with_pad_motion_model()``).
+
+    Identified on the simulated PX4-like autopilot (``uav_land_env/sim/autopilot.py``) by
+    a closed-loop step test through the environment: hovering at 5 m with no wind, the
+    drone is commanded a 1 m/s horizontal velocity step at the 20 Hz control rate, and
+    ``tau`` is the least-squares fit of ``1 - exp(-t / tau)`` to the normalised velocity
+    over the 3 s after the step (``tests/controllers/test_velocity_lag.py`` repeats the
+    test). 1 m/s keeps the response linear: larger steps saturate the 45 deg tilt limit
+    and fit slower. The true response is not first order (a PI velocity loop behind the
+    attitude loop: an S-shaped start and a few per cent of overshoot). What decides the
+    offset on a curve is the phase lag to a command that turns at the rover's yaw rate;
+    on the fast curves (0.3-0.5 rad/s), where the offset is largest, it is that of a lag of
+    about this time constant. On slower curves the autopilot's integrator lags less, and
+    the feed-forward leads a little too much (the drone settles slightly inside the turn).
+    """
     eps_abs: float = 1e-4
     """OSQP absolute tolerance."""
     eps_rel: float = 1e-4
@@ -117,6 +168,7 @@ class MpcConfig:
         check_non_negative("rate_weight", self.rate_weight)
         check_positive("slack_weight", self.slack_weight)
         check_positive("max_speed_mps", self.max_speed_mps)
+        check_range("velocity_lag_s", self.velocity_lag_s, 0.0, 5.0)
         check_range("eps_abs", self.eps_abs, 0.0, 1.0)
         check_range("eps_rel", self.eps_rel, 0.0, 1.0)
         if self.eps_abs == 0.0 and self.eps_rel == 0.0:
@@ -148,9 +200,9 @@ class MpcSolution:
     """One MPC step's result. Arrays are read-only.
 
     ``planned_commands_mps`` and ``predicted_relative_positions_m`` are consistent: the
-    prediction is the exact roll-out of the (clipped) plan through the model, so
-    ``x[k+1] = x[k] + dt (u[k] - v_tag)`` holds to rounding. On a fallback the plan holds the
-    fallback command over the whole horizon.
+    prediction is the exact roll-out of the (clipped) plan through the model of the module
+    docstring, to rounding. On a fallback the plan holds the fallback command over the
+    whole horizon.
     """
 
     command_mps: np.ndarray
@@ -169,6 +221,9 @@ class MpcSolution:
     """Largest footprint-bound violation along the prediction (m); 0 when the bound holds."""
     solver_iterations: int = 0
     """ADMM iterations OSQP used (diagnostic)."""
+    feedforward_mps: np.ndarray | None = None
+    """u_ff[0], shape (2,): the command that holds the current offset on the predicted
+    target motion; ``command_mps - feedforward_mps`` is the MPC's correction."""
 
 
 def vertical_fov_rad(hfov_rad: float, image_width_px: int, image_height_px: int) -> float:
@@ -259,6 +314,82 @@ def _largest_inscribed_box(
     return max(feasible, key=lambda box: box[0] * box[1])
 
 
+def lag_coefficients(dt_s: float, velocity_lag_s: float) -> tuple[float, float]:
+    """``(a, beta)`` of the first-order velocity lag over one step of ``dt_s``.
+
+    ``v[k+1] = a v[k] + (1 - a) u[k]`` and ``p[k+1] = p[k] + beta v[k] + (dt - beta) u[k]``
+    are the exact solution of ``tau dv/dt = u - v``, ``dp/dt = v`` for ``u`` held over the
+    step: ``a = exp(-dt / tau)``, ``beta = tau (1 - a)``; ``(0, 0)`` for ``tau = 0``.
+    """
+    dt = check_positive("dt_s", dt_s)
+    tau = check_non_negative("velocity_lag_s", velocity_lag_s)
+    if tau == 0.0:
+        return 0.0, 0.0
+    a = math.exp(-dt / tau)
+    return a, tau * (1.0 - a)
+
+
+MAX_TURN_PER_STEP_RAD = math.pi / 4.0
+"""The target yaw rate is clipped to this turn per prediction step (15.7 rad/s at 20 Hz, far
+beyond any rover): toward half a turn per step the sampled feed-forward becomes singular."""
+
+
+def _turn_step(yaw_rate_radps: float, dt_s: float) -> tuple[complex, complex, float]:
+    """``(Rot(theta), S, theta)``, complex numbers where ``x + i y`` turns counter-clockwise.
+
+    ``S = integral_0^dt exp(i omega t) dt = dt exp(i theta / 2) sinc(theta / 2)``, written
+    without the division by ``omega`` that makes the usual form singular at 0.
+    """
+    limit = MAX_TURN_PER_STEP_RAD / dt_s
+    theta = max(-limit, min(limit, yaw_rate_radps)) * dt_s
+    half = 0.5 * theta
+    sinc = math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0
+    return (
+        complex(math.cos(theta), math.sin(theta)),
+        dt_s * sinc * complex(math.cos(half), math.sin(half)),
+        theta,
+    )
+
+
+def _steady_turn_complex(
+    velocity: complex, rotation: complex, sweep: complex, a: float, beta: float, dt_s: float
+) -> tuple[complex, complex]:
+    """``(u_bar, v_bar)`` of the module docstring, in complex form (see the public wrapper)."""
+    # Rot v_bar = a v_bar + (1 - a) u_bar  gives  u_bar = (Rot - a) / (1 - a) v_bar, and the
+    # position equation then fixes v_bar. The divisor is dt for theta = 0 and has the
+    # imaginary part (dt - beta) sin(theta) / (1 - a) otherwise, nonzero for the clipped
+    # turns (|theta| <= pi / 4): it never vanishes.
+    lead = (rotation - a) / (1.0 - a)
+    v_bar = sweep * velocity / (beta + (dt_s - beta) * lead)
+    return lead * v_bar, v_bar
+
+
+def steady_turn_feedforward(
+    target_velocity_mps: np.ndarray,
+    target_yaw_rate_radps: float,
+    dt_s: float,
+    velocity_lag_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(u_bar, v_bar)``: the command and drone velocity that hold a target turning steadily.
+
+    With the command ``Rot(k theta) u_bar`` over step ``k`` the lagged drone, starting at the
+    velocity ``v_bar``, moves exactly as the target that starts at ``target_velocity_mps``
+    and turns at ``target_yaw_rate_radps`` (see the module docstring), so their offset stays
+    constant. ``u_bar`` is nearly the continuous-time ``v + tau dv/dt``: it leads the target
+    velocity by about ``atan(tau omega) + theta / 2`` (the command must turn before the
+    drone does, and it is held over a step) and is longer by about ``hypot(1, tau omega)``.
+    For ``omega = 0`` both equal the target velocity.
+    """
+    velocity = _vector2("target_velocity_mps", target_velocity_mps)
+    yaw_rate = check_range("target_yaw_rate_radps", target_yaw_rate_radps)
+    a, beta = lag_coefficients(dt_s, velocity_lag_s)
+    rotation, sweep, _ = _turn_step(yaw_rate, dt_s)
+    u_bar, v_bar = _steady_turn_complex(
+        complex(velocity[0], velocity[1]), rotation, sweep, a, beta, dt_s
+    )
+    return np.array([u_bar.real, u_bar.imag]), np.array([v_bar.real, v_bar.imag])
+
+
 class FovMpc:
     """The reference FOV-constrained MPC; one instance per drone (it keeps warm-start state).
 
@@ -275,7 +406,8 @@ class FovMpc:
 
         mpc = FovMpc(MpcConfig())
         bound = camera_footprint_bound_m(4.0, 1.74, vertical_fov_rad(1.74, 640, 480), 0.0)
-        step = mpc.solve(np.array([1.0, -0.5]), np.array([0.5, 0.0]), np.zeros(2), bound)
+        step = mpc.solve(np.array([1.0, -0.5]), np.array([0.5, 0.0]), np.zeros(2), bound,
+                         drone_velocity_mps=np.zeros(2), target_yaw_rate_radps=0.1)
         drone.set_velocity(step.command_mps)
     """
 
@@ -291,6 +423,7 @@ class FovMpc:
     def _build(self) -> None:
         cfg = self.config
         n, dt = cfg.horizon_steps, cfg.dt_s
+        a, beta = self._a, self._beta = lag_coefficients(dt, cfg.velocity_lag_s)
         block = n * AXES  # size of the u and s blocks and of each row block
         self._u_cols = slice(0, block)
         self._s_cols = slice(block, 2 * block)
@@ -302,30 +435,28 @@ class FovMpc:
         eye_axes = np.eye(AXES)
         eye_block = sparse.identity(block, format="csc")
         zeros = sparse.csc_matrix((block, block))
-        # Condensed prediction: x[k+1] = c[k] + dt sum_{j<=k} u[j], with the free response
-        # c[k] = x0 - (k+1) dt v_tag; "cumulative" is that running sum as a matrix.
-        cumulative = np.kron(np.tril(np.ones((n, n))), eye_axes)
-        # sum_k (u_k - u_{k-1})^2 with u_{-1} fixed: D'D, D the first-difference matrix.
+        # Condensed prediction x[k+1] = c[k] + sum_{j<=k} G[k-j] u[j], G[m] = dt - beta a^m:
+        # "response" is that lower-triangular Toeplitz map per axis (dt * ones for tau = 0).
+        powers = a ** np.arange(n, dtype=float)  # a^0 = 1, also for a = 0
+        lags = np.subtract.outer(np.arange(n), np.arange(n))
+        response = np.where(lags >= 0, dt - beta * powers[np.clip(lags, 0, None)], 0.0)
+        response_axes = np.kron(response, eye_axes)
+        # sum_k (d_k - d_{k-1})^2 with d_{-1} fixed: D'D, D the first-difference matrix.
         first_difference = np.eye(n) - np.eye(n, k=-1)
-        rate_hessian = np.kron(first_difference.T @ first_difference, eye_axes)
+        difference_gram = first_difference.T @ first_difference
         input_hessian = (
-            cfg.position_weight * dt * dt * cumulative.T @ cumulative
+            cfg.position_weight * response_axes.T @ response_axes
             + cfg.effort_weight * np.eye(block)
-            + cfg.rate_weight * rate_hessian
+            + cfg.rate_weight * np.kron(difference_gram, eye_axes)
         )
         # OSQP minimises 1/2 z'Pz + q'z, hence the factors 2.
         hessian = sparse.block_diag([sparse.csc_matrix(2.0 * input_hessian), zeros], format="csc")
-        # The free response c[k] = x0 - (k+1) dt v_tag, stacked, as a matrix of [x0, v_tag].
-        steps = np.arange(1, n + 1, dtype=float)[:, None]
-        free_response = np.hstack(
-            [np.kron(np.ones((n, 1)), eye_axes), np.kron(-dt * steps, eye_axes)]
-        )
 
         # The soft-box and slack rows are scaled by W / 30: their multipliers are bounded by
         # W = 1000, far above the others, and unscaled ADMM needed about 5x more iterations
         # (p99); OSQP's Ruiz equilibration balances the matrix, not the multipliers.
         soft = self._soft_row_scale = cfg.slack_weight / 30.0
-        soft_prediction = sparse.csc_matrix(soft * dt * cumulative)
+        soft_prediction = sparse.csc_matrix(soft * response_axes)
         soft_eye = soft * eye_block
         constraints = sparse.vstack(
             [
@@ -337,36 +468,41 @@ class FovMpc:
             format="csc",
         )
 
-        # q, l and u are affine in the step data d = [x0, v_tag, u_prev, b] (8 numbers); these
-        # matrices give the entries that change, so a step costs three small mat-vecs.
-        data_width = 4 * AXES
-        x0_v_cols, u_prev_cols, bound_cols = (
-            slice(0, 2 * AXES),
-            slice(2 * AXES, 3 * AXES),
-            slice(3 * AXES, 4 * AXES),
+        # q, l, u and the free response c are linear in the step's data, stacked as rows
+        # of 2-vectors: x0, v0, b, d[-1], then the tag's cumulative displacement T[0..N-1]
+        # (T[k] = sum_{m<=k} S Rot(m theta) v_tag) and the feed-forward u_ff[0..N-1]. One
+        # matrix product per vector then rewrites it (in place, no allocation).
+        x0_row, v0_row, bound_row, rate_row = 0, 1, 2, 3
+        tag_rows, feedforward_rows = slice(4, 4 + n), slice(4 + n, 4 + 2 * n)
+        self._stack = np.zeros((4 + 2 * n, AXES))
+        self._stack_x0, self._stack_v0 = self._stack[x0_row], self._stack[v0_row]
+        self._stack_bound, self._stack_rate = self._stack[bound_row], self._stack[rate_row]
+        # The (N, 2) blocks seen as N complex numbers x + i y, where turning is a product.
+        self._stack_tag = self._stack[tag_rows].view(np.complex128).reshape(n)
+        self._stack_feedforward = self._stack[feedforward_rows].view(np.complex128).reshape(n)
+        ones = np.ones(n)
+        # c[k] = x0 + beta (1 + a + ... + a^k) v0 - T[k]
+        self._data_to_free = np.zeros((n, self._stack.shape[0]))
+        self._data_to_free[:, x0_row] = ones
+        self._data_to_free[:, v0_row] = beta * np.cumsum(powers)
+        self._data_to_free[:, tag_rows] = -np.eye(n)
+        # q_u = 2 Q G' c - 2 (R + R_diff D'D) u_ff - 2 R_diff d[-1] e_0
+        self._data_to_q = 2.0 * cfg.position_weight * response.T @ self._data_to_free
+        self._data_to_q[:, feedforward_rows] = -2.0 * (
+            cfg.effort_weight * np.eye(n) + cfg.rate_weight * difference_gram
         )
-        # q_u = 2 dt Q cumulative' c - 2 R v_tag - 2 R_diff u_prev e_0
-        self._data_to_q = np.zeros((block, data_width))
-        self._data_to_q[:, x0_v_cols] = (
-            2.0 * cfg.position_weight * dt * cumulative.T @ free_response
-        )
-        self._data_to_q[:, AXES : 2 * AXES] -= (
-            2.0 * cfg.effort_weight * np.kron(np.ones((n, 1)), eye_axes)
-        )
-        self._data_to_q[:AXES, u_prev_cols] = -2.0 * cfg.rate_weight * eye_axes
-        # soft (dt cumulative u - s) <= soft (b - c);  soft (dt cumulative u + s) >= -soft (b + c)
-        bound_rows = np.kron(np.ones((n, 1)), eye_axes)
-        self._data_to_soft_upper = np.zeros((block, data_width))
-        self._data_to_soft_upper[:, x0_v_cols] = -soft * free_response
-        self._data_to_soft_upper[:, bound_cols] = soft * bound_rows
-        self._data_to_soft_lower = np.zeros((block, data_width))
-        self._data_to_soft_lower[:, x0_v_cols] = -soft * free_response
-        self._data_to_soft_lower[:, bound_cols] = -soft * bound_rows
-        self._data = np.empty(data_width)
-        # Roll-out of the returned plan: x[1..N] = c + dt cumulative u.
-        self._data_to_free_response = np.zeros((block, data_width))
-        self._data_to_free_response[:, x0_v_cols] = free_response
-        self._prediction_map = dt * cumulative
+        self._data_to_q[0, rate_row] = -2.0 * cfg.rate_weight
+        # soft (G u - s) <= soft (b - c);  soft (G u + s) >= -soft (b + c)
+        self._data_to_soft_upper = -soft * self._data_to_free
+        self._data_to_soft_upper[:, bound_row] = soft * ones
+        self._data_to_soft_lower = -soft * self._data_to_free
+        self._data_to_soft_lower[:, bound_row] = -soft * ones
+        self._response = response
+        self._free = np.empty((n, AXES))
+        self._turn_exponents = 1j * np.arange(n, dtype=float)
+        self._turns = np.empty(n, dtype=np.complex128)
+        self._plan_shape = (n, AXES)
+        self._path_shape = (n + 1, AXES)
 
         self._q = np.zeros(2 * block)
         self._q[self._s_cols] = cfg.slack_weight
@@ -378,12 +514,13 @@ class FovMpc:
         self._upper[self._soft_lower_rows] = np.inf
         self._lower[self._slack_rows] = 0.0
         self._upper[self._slack_rows] = np.inf
-        # Views of the entries that change every step.
-        self._q_input = self._q[self._u_cols]
-        self._upper_soft = self._upper[self._soft_upper_rows]
-        self._lower_soft = self._lower[self._soft_lower_rows]
-        # A neutral problem (x0 = v = u_prev = 0, b = 1) makes the setup data valid.
-        self._fill_vectors(np.zeros(AXES), np.zeros(AXES), np.zeros(AXES), np.ones(AXES))
+        # (N, 2) views of the entries that change every step.
+        self._q_input = self._q[self._u_cols].reshape(n, AXES)
+        self._upper_soft = self._upper[self._soft_upper_rows].reshape(n, AXES)
+        self._lower_soft = self._lower[self._soft_lower_rows].reshape(n, AXES)
+        # A neutral problem (everything 0, b = 1) makes the setup data valid.
+        self._fill_vectors(np.zeros(AXES), np.zeros(AXES), np.zeros(AXES), np.ones(AXES),
+                           np.zeros(AXES), 0.0)
 
         self._solver = osqp.OSQP()
         self._solver.setup(
@@ -396,19 +533,42 @@ class FovMpc:
         )
         self._last_good_primal: np.ndarray | None = None
         self._last_good_dual: np.ndarray | None = None
-        self._plan_shape = (n, AXES)
-        self._path_shape = (n + 1, AXES)
         self._max_speed = cfg.max_speed_mps
 
     def _fill_vectors(
-        self, x0: np.ndarray, v_tag: np.ndarray, u_prev: np.ndarray, bound: np.ndarray
-    ) -> None:
-        """Write the step's data into ``q``, ``l``, ``u`` in place (no allocation)."""
-        data = self._data
-        data[0:2], data[2:4], data[4:6], data[6:8] = x0, v_tag, u_prev, bound
-        np.dot(self._data_to_q, data, out=self._q_input)
-        np.dot(self._data_to_soft_upper, data, out=self._upper_soft)
-        np.dot(self._data_to_soft_lower, data, out=self._lower_soft)
+        self,
+        x0: np.ndarray,
+        v_tag: np.ndarray,
+        u_prev: np.ndarray,
+        bound: np.ndarray,
+        v0: np.ndarray,
+        yaw_rate: float,
+    ) -> np.ndarray:
+        """Write the step's data into ``q``, ``l``, ``u`` in place; return ``u_ff[0]``.
+
+        Leaves the free response ``c`` in ``self._free`` for the roll-out of the plan.
+        """
+        dt = self.config.dt_s
+        rotation, sweep, theta = _turn_step(yaw_rate, dt)
+        velocity = complex(v_tag[0], v_tag[1])
+        u_bar, _ = _steady_turn_complex(velocity, rotation, sweep, self._a, self._beta, dt)
+        turns = self._turns  # Rot(k theta), k = 0..N-1
+        np.multiply(self._turn_exponents, theta, out=turns)
+        np.exp(turns, out=turns)
+        np.multiply(turns, u_bar, out=self._stack_feedforward)
+        np.cumsum(turns, out=self._stack_tag)
+        self._stack_tag *= sweep * velocity
+        previous = u_bar / rotation  # u_ff[-1] = Rot(-theta) u_bar
+        self._stack_x0[:] = x0
+        self._stack_v0[:] = v0
+        self._stack_bound[:] = bound
+        self._stack_rate[0] = u_prev[0] - previous.real
+        self._stack_rate[1] = u_prev[1] - previous.imag
+        np.dot(self._data_to_q, self._stack, out=self._q_input)
+        np.dot(self._data_to_soft_upper, self._stack, out=self._upper_soft)
+        np.dot(self._data_to_soft_lower, self._stack, out=self._lower_soft)
+        np.dot(self._data_to_free, self._stack, out=self._free)
+        return self._stack[4 + self.config.horizon_steps]  # u_ff[0], copied by the caller
 
     # -- per step -----------------------------------------------------------------------
     def solve(
@@ -417,14 +577,22 @@ class FovMpc:
         target_velocity_mps: np.ndarray,
         last_command_mps: np.ndarray,
         footprint_bound_m: np.ndarray,
+        drone_velocity_mps: np.ndarray | None = None,
+        target_yaw_rate_radps: float = 0.0,
     ) -> MpcSolution:
         """Solve one MPC step and return the command to apply now.
 
         Args:
             relative_position_m: x[0] = p_drone - p_target, horizontal world frame, shape (2,).
-            target_velocity_mps: v_tag, the target's horizontal velocity, shape (2,).
+            target_velocity_mps: v_tag, the target's horizontal velocity now, shape (2,).
             last_command_mps: u[-1], the command applied on the previous step, shape (2,).
             footprint_bound_m: b > 0 per world axis, e.g. from :func:`camera_footprint_bound_m`.
+            drone_velocity_mps: v[0], the drone's horizontal velocity, shape (2,); ``None``
+                takes ``last_command_mps``, the velocity the lag settles to under it
+                (irrelevant for ``velocity_lag_s = 0``).
+            target_yaw_rate_radps: omega, the target's turn rate (counter-clockwise
+                positive), held over the horizon; 0 predicts a straight line. Clipped to
+                :data:`MAX_TURN_PER_STEP_RAD` per step.
         """
         start = time.perf_counter()
         x0 = _vector2("relative_position_m", relative_position_m)
@@ -433,8 +601,19 @@ class FovMpc:
         bound = _vector2("footprint_bound_m", footprint_bound_m)
         if not (bound[0] > 0.0 and bound[1] > 0.0):
             raise ValueError(f"footprint_bound_m must be > 0 on both axes, got {bound.tolist()}")
+        v0 = u_prev if drone_velocity_mps is None else _vector2(
+            "drone_velocity_mps", drone_velocity_mps
+        )
+        try:
+            yaw_rate = float(target_yaw_rate_radps)
+        except (TypeError, ValueError):
+            yaw_rate = math.nan
+        if not math.isfinite(yaw_rate):
+            raise ValueError(
+                f"target_yaw_rate_radps must be a finite number, got {target_yaw_rate_radps!r}"
+            )
 
-        self._fill_vectors(x0, v_tag, u_prev, bound)
+        feedforward = self._fill_vectors(x0, v_tag, u_prev, bound, v0, yaw_rate)
         self._solver.update(q=self._q, l=self._lower, u=self._upper)
         result = self._solver.solve(raise_error=False)
         info = result.info
@@ -460,12 +639,13 @@ class FovMpc:
         # The prediction is the roll-out of the returned (clipped) plan through the model.
         predicted = np.empty(self._path_shape)
         predicted[0] = x0
-        future = predicted[1:].reshape(-1)
-        np.dot(self._data_to_free_response, self._data, out=future)
-        future += self._prediction_map @ plan.reshape(-1)
+        np.dot(self._response, plan, out=predicted[1:])
+        predicted[1:] += self._free
         max_slack_m = float((np.abs(predicted[1:]) - bound).max())
         plan.flags.writeable = False
         predicted.flags.writeable = False
+        feedforward = feedforward.copy()
+        feedforward.flags.writeable = False
         return MpcSolution(
             command_mps=plan[0],
             planned_commands_mps=plan,
@@ -475,6 +655,7 @@ class FovMpc:
             used_fallback=used_fallback,
             max_slack_m=max_slack_m if max_slack_m > 0.0 else 0.0,
             solver_iterations=int(info.iter),
+            feedforward_mps=feedforward,
         )
 
     def _refine(self) -> object:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -33,11 +33,19 @@ from controllers.guidance import (
     home_velocity_mps,
     limit_correction_mps,
     reacquire_velocity_mps,
+    touchdown_abort,
     touchdown_ready,
     yaw_rate_radps,
 )
 from controllers.mission import MissionConfig, MissionContext, create_mission_tree
-from controllers.mpc import FovMpc, MpcConfig, camera_footprint_bound_m, vertical_fov_rad
+from controllers.mpc import (
+    IDENTIFIED_VELOCITY_LAG_S,
+    FovMpc,
+    MpcConfig,
+    camera_footprint_bound_m,
+    vertical_fov_rad,
+)
+from controllers.relative_motion import RelativeVelocityConfig, RelativeVelocityEstimator
 from controllers.rover_ekf import RoverEkf, RoverEkfConfig
 from controllers.tag_filter import TagFilter, TagFilterConfig
 from uav_land_env.frames import yaw_from_quat
@@ -120,7 +128,30 @@ class ReferencePolicyConfig:
     # jitter (seed_straight median 0.8 -> 3 cm); fused only without vision it keeps the
     # dead-reckoned offset honest when the rover brakes under a drone that lost the tag.
     odometry_variance_m2ps2: float | None = 0.1
+    # The MPC predicts the pad on a coordinated turn at the rover's IMU yaw rate; False
+    # predicts a straight line (the seed's constant velocity).
+    predict_pad_turn: bool = False
+    # The touchdown gate also on the relative velocity (from the vision fixes), and the
+    # abort of a committed touchdown that drifts; False: the position gate alone.
+    touchdown_velocity_gate: bool = False
+    relative_velocity: RelativeVelocityConfig = field(default_factory=RelativeVelocityConfig)
     home_xy_m: tuple[float, float] = (0.0, 0.0)
+
+    @classmethod
+    def with_pad_motion_model(cls, **changes: Any) -> ReferencePolicyConfig:
+        """The pad-motion model: the MPC predicts the drone with the autopilot's identified
+        velocity lag and the pad on a coordinated turn at the rover's IMU yaw rate, and
+        the touchdown gate watches the relative velocity too (it lands fast circles the
+        default cannot). Off by default for now: the shipped learned agents were trained
+        from the default policy, and switching it changes the reference figures."""
+        base = cls(predict_pad_turn=True, touchdown_velocity_gate=True,
+                   mpc=MpcConfig(velocity_lag_s=IDENTIFIED_VELOCITY_LAG_S))
+        return replace(base, **changes)
+
+    def __post_init__(self) -> None:
+        for name in ("predict_pad_turn", "touchdown_velocity_gate"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
 
 class ReferencePilot:
@@ -143,6 +174,8 @@ class ReferencePilot:
         """Forget everything: a new episode."""
         self.ekf = RoverEkf(self.config.rover_ekf)
         self.tag_filter = TagFilter(self.config.tag_filter)
+        self.relative_velocity = RelativeVelocityEstimator(self.config.relative_velocity)
+        self.time_s = 0.0  # the pilot's own clock: control steps since the reset
         self.context = MissionContext()
         self.tree = create_mission_tree(self.context, self.config.mission)
         self.last_command_mps = np.zeros(2)
@@ -170,6 +203,7 @@ class ReferencePilot:
         start = time.perf_counter()
         cal, g = self.calibration, self.guidance
         dt = cal.control_dt_s
+        self.time_s += dt
         drone = np.asarray(obs["drone_position_m"], dtype=float)
         yaw = yaw_from_quat(obs["drone_quaternion_xyzw"])
 
@@ -210,6 +244,7 @@ class ReferencePilot:
             height = float(-obs["tag_position_m"][2])
             # The fresh measurement is the best relative position (no filter lag).
             relative = -np.asarray(obs["tag_position_m"][:2], dtype=float)
+            self.relative_velocity.update(self.time_s, relative)
         if not self.tag_filter.initialised:
             tag_velocity = self.ekf.velocity_mps
         elif seen_now or self.config.odometry_variance_m2ps2 is None:
@@ -258,12 +293,26 @@ class ReferencePilot:
         # longer than touchdown_loss_timeout_s before contact (both use the same clock, so
         # the two can never hold at once).
         fresh = tag_age_s <= self.config.touchdown_commit_max_age_s
-        c.touchdown_ready = fresh and touchdown_ready(g, error, height)
+        relative_velocity = self.relative_velocity.estimate(self.time_s)
+        if relative_velocity is None:  # too few recent fixes: the estimates' difference
+            relative_velocity = drone_velocity[:2] - tag_velocity
+        relative_speed = float(np.hypot(*relative_velocity))
+        gate_on_velocity = self.config.touchdown_velocity_gate
+        c.touchdown_ready = fresh and touchdown_ready(
+            g, error, height, *((relative_velocity, relative) if gate_on_velocity else ()))
         # Revoke only clearly above the pad: the dead-reckoned height is good to a few cm,
         # and a drone already on the pad must not climb off it.
-        c.touchdown_lost = (tag_age_s > self.config.touchdown_loss_timeout_s
-                            and height > g.touchdown_height_m
-                            + self.config.touchdown_revoke_height_margin_m)
+        clear_of_pad = height > g.touchdown_height_m + self.config.touchdown_revoke_height_margin_m
+        # A commitment is also revoked when it drifts: the error or the relative speed grew
+        # past the abort thresholds (above the gate's, so noise does not flip it back).
+        # A fresh detection measures the height to millimetres, so down to the contact
+        # margin the feet are known to be clear: the abort has the whole committed descent
+        # from the gate, not just the first few centimetres of it.
+        drifting = (gate_on_velocity and c.touchdown and touchdown_abort(g, error, relative_speed)
+                    and (clear_of_pad or (fresh and height > g.touchdown_height_m
+                                          + g.contact_margin_m)))
+        c.touchdown_lost = drifting or (tag_age_s > self.config.touchdown_loss_timeout_s
+                                        and clear_of_pad)
         self.tree.tick_once()
         phase = c.phase
 
@@ -286,8 +335,17 @@ class ReferencePilot:
             command = home_velocity_mps(g, drone, np.asarray(self.config.home_xy_m))
         else:  # track, descend, touchdown: the MPC regulates the drone onto the aim point
             x0 = relative if phase == "track" else aim_relative
-            mpc_solution = self.mpc.solve(x0, tag_velocity, self.last_command_mps, bound)
-            horizontal = limit_correction_mps(g, mpc_solution.command_mps, tag_velocity, height)
+            # The pad turns with the rover: the IMU yaw rate (0 when stale) lets the MPC
+            # predict the curve, and the drone's velocity seeds its autopilot-lag model.
+            turn_rate = rover_yaw_rate if self.config.predict_pad_turn else 0.0
+            mpc_solution = self.mpc.solve(x0, tag_velocity, self.last_command_mps, bound,
+                                          drone_velocity_mps=drone_velocity[:2],
+                                          target_yaw_rate_radps=turn_rate)
+            # Cap the correction about the feed-forward, the command that holds the offset
+            # on a curve (it leads the pad velocity by about tau * omega rad): capping about the pad
+            # velocity would clip the lead and bring the offset back.
+            horizontal = limit_correction_mps(g, mpc_solution.command_mps,
+                                              mpc_solution.feedforward_mps, height)
             if phase == "track":
                 vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
             elif phase == "descend" and not recently_seen:
@@ -322,6 +380,7 @@ class ReferencePilot:
             "tag_velocity_mps": np.asarray(tag_velocity, dtype=float).copy(),
             "height_above_pad_m": height,
             "horizontal_error_m": error,
+            "relative_velocity_mps": np.asarray(relative_velocity, dtype=float).copy(),
             "aim_error_m": aim_error,
             "allowed_error_m": allowed,
             "lookahead_s": lookahead_s,

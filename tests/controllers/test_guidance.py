@@ -17,7 +17,9 @@ from controllers.guidance import (
     descent_velocity_mps,
     home_velocity_mps,
     limit_correction_mps,
+    predicted_contact_error_m,
     reacquire_velocity_mps,
+    touchdown_abort,
     touchdown_ready,
     yaw_rate_radps,
 )
@@ -103,6 +105,38 @@ def test_a_descent_from_high_up_stops_at_the_gate() -> None:
 )
 def test_touchdown_ready(error_m: float, height_m: float, ready: bool) -> None:
     assert touchdown_ready(G, error_m, height_m) is ready
+
+
+def test_touchdown_gate_on_relative_speed() -> None:
+    assert touchdown_ready(G, 0.02, 0.3, np.array([0.1, 0.2]))  # 0.22 m/s < 0.25 m/s
+    assert not touchdown_ready(G, 0.02, 0.3, np.array([0.15, 0.2]))  # exactly 0.25 m/s
+    # The position criteria still come first.
+    assert not touchdown_ready(G, 0.06, 0.3, np.zeros(2))
+    assert not touchdown_ready(G, 0.0, 0.31, np.zeros(2))
+
+
+def test_touchdown_gate_on_the_error_predicted_at_contact() -> None:
+    # From 0.3 m the committed descent takes (0.3 - 0.2) / 0.3 s: a 0.2 m/s drift carries
+    # the drone 6.7 cm on.
+    error, drift = np.array([0.02, 0.0]), np.array([0.2, 0.0])
+    assert predicted_contact_error_m(G, error, drift, 0.3) == pytest.approx(0.02 + 0.2 / 3)
+    assert not touchdown_ready(G, 0.02, 0.3, drift, error)
+    # The same drift toward the centre carries it across, inside the gate.
+    assert touchdown_ready(G, 0.02, 0.3, -drift, error)
+    assert predicted_contact_error_m(G, error, -drift, 0.3) == pytest.approx(0.2 / 3 - 0.02)
+    # On the pad (h <= h_td) there is no descent left to drift over.
+    assert predicted_contact_error_m(G, error, drift, 0.15) == pytest.approx(0.02)
+
+
+def test_touchdown_abort_thresholds_sit_above_the_gate() -> None:
+    assert not touchdown_abort(G, G.touchdown_max_error_m, G.touchdown_max_relative_speed_mps)
+    assert touchdown_abort(G, 0.081, 0.0)
+    assert touchdown_abort(G, 0.0, 0.41)
+    assert not touchdown_abort(G, 0.08, 0.4)  # strictly above
+    with pytest.raises(ValueError, match="touchdown_abort_error_m must exceed"):
+        GuidanceConfig(touchdown_abort_error_m=0.05)
+    with pytest.raises(ValueError, match="touchdown_abort_relative_speed_mps must exceed"):
+        GuidanceConfig(touchdown_abort_relative_speed_mps=0.2)
 
 
 # -- lookahead aim point -------------------------------------------------------------------
@@ -231,7 +265,9 @@ def test_home_descends_only_within_the_landing_radius() -> None:
 # -- configuration -------------------------------------------------------------------------
 POSITIVE_FIELDS = ["altitude_gain_per_s", "max_climb_mps", "descent_rate_mps",
                    "touchdown_height_m", "touchdown_max_error_m", "funnel_min_error_m",
-                   "home_landing_radius_m", "correction_speed_base_mps"]
+                   "home_landing_radius_m", "correction_speed_base_mps",
+                   "touchdown_max_relative_speed_mps", "touchdown_abort_error_m",
+                   "touchdown_abort_relative_speed_mps"]
 
 
 @pytest.mark.parametrize("field", POSITIVE_FIELDS)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import uav_land_env  # noqa: F401  (registers MovingPadLanding-v0)
-from controllers.reference_policy import Calibration, ReferencePolicy
+from controllers.reference_policy import Calibration, ReferencePolicy, ReferencePolicyConfig
 from uav_land_env.observations import OBSERVATION_LAYOUTS
 
 ENV_ID = "MovingPadLanding-v0"
@@ -305,7 +305,83 @@ def test_policy_reads_only_sensor_keys_and_holds_no_env(env: gym.Env) -> None:
     assert held == []
 
 
+def test_mpc_predicts_the_turn_and_the_lag_from_the_observation(env: gym.Env) -> None:
+    # The MPC is given the rover's IMU yaw rate and the drone's velocity, and the
+    # correction cap is centred on its feed-forward (which leads the pad on a curve).
+    policy = ReferencePolicy.for_env(env, ReferencePolicyConfig.with_pad_motion_model())
+    obs, _ = env.reset(seed=0)
+    policy.predict(obs, episode_start=True)
+    pilot = policy.pilots[0]
+    calls: list[tuple[dict[str, Any], Any]] = []
+    solve = pilot.mpc.solve
+
+    def recording_solve(*args: Any, **kwargs: Any) -> Any:
+        solution = solve(*args, **kwargs)
+        calls.append((kwargs, solution))
+        return solution
+
+    pilot.mpc.solve = recording_solve  # type: ignore[method-assign]
+    checked = 0
+    for _ in range(200):
+        obs, *_ = env.step(policy.predict(obs)[0])
+        before = len(calls)
+        action, _ = policy.predict(obs)
+        if len(calls) == before:
+            continue
+        kwargs, solution = calls[-1]
+        fresh = obs["rover_imu_age_s"][0] <= pilot.config.mission.vision_timeout_s
+        expected_rate = float(obs["rover_imu_yaw_rate_radps"][0]) if fresh else 0.0
+        assert kwargs["target_yaw_rate_radps"] == expected_rate
+        np.testing.assert_array_equal(kwargs["drone_velocity_mps"], obs["drone_velocity_mps"][:2])
+        height = pilot.telemetry["height_above_pad_m"]
+        cap = pilot.guidance.correction_speed_base_mps + pilot.guidance.correction_speed_per_m * (
+            max(height, 0.0))
+        assert np.hypot(*(action[:2] - solution.feedforward_mps)) <= cap + 1e-5
+        checked += 1
+    assert checked > 20
+
+
+def test_the_default_gives_the_mpc_a_straight_line(env: gym.Env) -> None:
+    assert not ReferencePolicyConfig().predict_pad_turn
+    assert ReferencePolicyConfig.with_pad_motion_model().predict_pad_turn
+    policy = ReferencePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    policy.predict(obs, episode_start=True)
+    rates: list[float] = []
+    solve = policy.pilots[0].mpc.solve
+
+    def recording_solve(*args: Any, **kwargs: Any) -> Any:
+        rates.append(kwargs["target_yaw_rate_radps"])
+        return solve(*args, **kwargs)
+
+    policy.pilots[0].mpc.solve = recording_solve  # type: ignore[method-assign]
+    for _ in range(200):
+        obs, *_ = env.step(policy.predict(obs)[0])
+    assert rates and set(rates) == {0.0}
+    with pytest.raises(TypeError, match="predict_pad_turn"):
+        ReferencePolicyConfig(predict_pad_turn=1)  # type: ignore[arg-type]
+
+
 # -- slow: full landings -------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [5000, 5001])
+def test_circle_at_1_5_mps2_lands_on_the_tag(seed: int) -> None:
+    # 3.5 m/s on an 8 m circle with the pad-motion model: the straight-line,
+    # instant-velocity MPC (the default) settled 0.3 m
+    # outside the turn there and never met the touchdown gate (0 of 6 seeds landed). The
+    # bound is loose: a swing at the gate can carry a committed touchdown ~10 cm on.
+    environment = gym.make(ENV_ID, scenario="circle", tag_source="geometric",
+                           overrides={"rover.speed_mps": 3.5, "rover.circle_radius_m": 8.0})
+    try:
+        policy = ReferencePolicy.for_env(environment,
+                                         ReferencePolicyConfig.with_pad_motion_model())
+        steps, info, _ = run_episode(environment, policy, seed=seed, max_steps=2400)
+    finally:
+        environment.close()
+    assert info["outcome"] == "landed"
+    assert info["touchdown_error_m"] < 0.15
+
+
 @pytest.mark.slow
 def test_seed_straight_episode_lands_on_the_tag(env: gym.Env) -> None:
     policy = ReferencePolicy.for_env(env)
