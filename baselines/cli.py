@@ -21,39 +21,69 @@ import argparse
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
 
-from baselines.arguments import non_negative_int, positive_int
+from baselines.arguments import (
+    check_output_file,
+    check_output_folder,
+    episode_count,
+    file_stem,
+    non_negative_int,
+    positive_int,
+)
+
+#: What ``--policy ppo:PATH`` loads runs code: say so wherever it is offered.
+PPO_TRUST_NOTE = ("a model folder is code: model.zip holds Python pickles (so does the "
+                  "vecnormalize.pkl of a model saved without vecnormalize.npz), and loading "
+                  "them can run any command; load only models you trust")
+
+
+def _evaluation_outputs(out: str, name: str) -> Path:
+    """The ``--out`` folder, checked with every file it will get before any episode runs."""
+    folder = check_output_folder(out)
+    for ext in ("json", "csv", "md"):
+        check_output_file(folder / f"{name}.{ext}", "output file")
+    return folder
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from tqdm import tqdm
 
     from baselines.evaluate import evaluate, summarize, summary_table, write_evaluation
+    from uav_land_env import load_config
 
     records, summaries = [], []
     try:
+        # Everything that can be checked is checked before the first episode: the output
+        # files, and every scenario (not only the one about to be flown).
+        out = _evaluation_outputs(args.out, args.name)
         if args.suite is not None:
             from baselines.suites import load_suite
 
             scenarios = list(load_suite(args.suite).scenarios)
         else:
             scenarios = args.scenario or ["seed_straight"]
+        for scenario in scenarios:
+            load_config(scenario)
         for scenario in tqdm(scenarios, desc="scenarios", disable=len(scenarios) < 2):
             scenario_records = evaluate(args.policy, scenario, args.episodes, args.seed,
                                         tag_source=args.tag_source)
             records += scenario_records
             summaries.append(summarize(scenario_records))
     except (ValueError, TypeError) as error:
-        print(f"uav-land evaluate: error: {error}", file=sys.stderr)
+        print(f"uav-land evaluate: error: {_one_line(error)}", file=sys.stderr)
         return 2
     command = "uav-land evaluate " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else None
-    out = Path(args.out)
     paths = write_evaluation(records, summaries, out, args.name, command)
     print(summary_table(summaries))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
+
+
+def _one_line(error: Exception) -> str:
+    # A YAML error spans lines (the file, line and column on the next); one line for the CLI.
+    return " ".join(str(error).split())
 
 
 def _cmd_scenarios(_: argparse.Namespace) -> int:
@@ -77,8 +107,8 @@ def _cmd_smoke(args: argparse.Namespace) -> int:
 
     try:
         env = gym.make("MovingPadLanding-v0", scenario=args.scenario, obs_mode="state")
-    except ValueError as error:
-        print(f"uav-land smoke: error: {error}", file=sys.stderr)
+    except (ValueError, TypeError) as error:
+        print(f"uav-land smoke: error: {_one_line(error)}", file=sys.stderr)
         return 2
     steps = 0
     start = time.perf_counter()
@@ -105,8 +135,16 @@ def _cmd_smoke(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line, ``uav-land <cmd>: error: ...`` (exit 2), as every
+    other user error of the CLI; the usage is one ``--help`` away. Subcommands inherit it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="uav-land",
         description="Vision-based quadrotor landing on a moving ground vehicle: benchmark CLI.",
     )
@@ -118,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
         "failure categories.",
     )
     p_eval.add_argument("--policy", default="reference",
-                        help="reference (the MPC pipeline, default), random, or ppo:PATH")
+                        help="reference (the MPC pipeline, default), random, or ppo:PATH. "
+                        f"Warning: {PPO_TRUST_NOTE}")
     where = p_eval.add_mutually_exclusive_group()
     where.add_argument("--scenario", action="append",
                        help="scenario name or YAML path; repeat for several "
@@ -126,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--suite",
                        help="a suite of scenarios from configs/suites/ (standard: every "
                        "scenario; smoke: two quick ones) or a suite YAML path")
-    p_eval.add_argument("--episodes", type=positive_int, default=5,
+    p_eval.add_argument("--episodes", type=episode_count, default=5,
                         help="episodes per scenario (default: 5)")
     p_eval.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of the first episode (default: 0)")
@@ -134,9 +173,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="geometric (analytic, fast; default) or render (camera image + "
                         "OpenCV AprilTag detector)")
     p_eval.add_argument("--out", default="results/eval",
-                        help="output folder (default: results/eval)")
-    p_eval.add_argument("--name", default="evaluation",
-                        help="file name stem of the outputs (default: evaluation)")
+                        help="output folder (default: results/eval); checked before the "
+                        "first episode")
+    p_eval.add_argument("--name", type=file_stem, default="evaluation",
+                        help="file name stem of the outputs, without a folder (default: "
+                        "evaluation)")
     p_eval.set_defaults(func=_cmd_evaluate)
     from baselines.compare import add_compare_arguments, run_compare
     from baselines.plots import add_plots_arguments, run_plots
@@ -190,11 +231,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_smoke = sub.add_parser("smoke", help="fly short scripted episodes to check the install")
     p_smoke.add_argument("--scenario", default="seed_straight",
                          help="scenario name or YAML path (default: seed_straight)")
-    p_smoke.add_argument("--episodes", type=positive_int, default=2,
+    p_smoke.add_argument("--episodes", type=episode_count, default=2,
                          help="number of episodes (default: 2)")
     p_smoke.add_argument("--max-steps", type=positive_int, default=400,
                          help="steps per episode at 20 Hz (default: 400 = 20 s)")
-    p_smoke.add_argument("--seed", type=int, default=0, help="first episode seed (default: 0)")
+    p_smoke.add_argument("--seed", type=non_negative_int, default=0,
+                         help="first episode seed (default: 0)")
     p_smoke.set_defaults(func=_cmd_smoke)
     return parser
 

@@ -16,7 +16,7 @@ observation if ``env_kwargs.learner_observation`` is on), so
 ``uav-land train --init-model OUT`` can fine-tune it with PPO.
 
     uav-land distill --teacher results/models/ppo_state \\
-        --config configs/ppo/ppo_sensors/student.yaml --out runs/student
+        --config configs/examples/ppo_sensors.yaml --out runs/student
 
 Writes ``model.zip``, ``vecnormalize.pkl`` and ``distill.json`` (command, settings and,
 per iteration, samples, episodes and the student's outcomes) into ``--out``.
@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from baselines.arguments import positive_int
-from baselines.normalization import normalized
+from baselines.normalization import normalized, save_statistics
 from baselines.policy_loading import load_ppo_policy
 from baselines.ppo_config import load_hyperparameters, ppo_kwargs
 from baselines.training_envs import RL_EXTRA_HINT, TRAIN_SEED_BASE, make_env, stage_env_kwargs
@@ -165,7 +165,7 @@ def distill(
         policy.log_std.fill_(hp.get("init_log_std", -2.3))
     model_path = out / "model.zip"
     student.save(str(model_path))
-    holder.save(str(out / "vecnormalize.pkl"))
+    save_statistics(holder, out)
     holder.close()
     record = {
         "command": command or f"distill({str(teacher)!r}, {str(config_path)!r})",
@@ -220,7 +220,7 @@ def add_distill_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
                              "results/models/ppo_state")
     parser.add_argument("--config", required=True,
                         help="sensors hyperparameter YAML (network, normalisation, env), e.g. "
-                             "configs/ppo/ppo_sensors/student.yaml")
+                             "configs/examples/ppo_sensors.yaml")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--iterations", type=positive_int, default=8,
                         help="DAgger iterations (default: 8)")

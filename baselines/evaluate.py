@@ -37,6 +37,7 @@ import numpy as np
 from tqdm import tqdm
 
 import uav_land_env  # noqa: F401  (registers the env id)
+from baselines.arguments import check_file_stem
 
 POLICY_CHOICES = "reference | random | ppo:PATH"
 SAFE_OUTCOMES = ("landed", "aborted")
@@ -244,7 +245,9 @@ def write_evaluation(
     records: Sequence[EpisodeRecord], summaries: Sequence[dict[str, Any]], out_dir: Path,
     name: str = "evaluation", command: str | None = None,
 ) -> dict[str, Path]:
-    """Write ``<name>.json`` (summaries + episodes), ``<name>.csv`` (episodes), ``<name>.md``."""
+    """Write ``<name>.json`` (summaries + episodes), ``<name>.csv`` (episodes), ``<name>.md``
+    into ``out_dir``; ``name`` is a file name stem (a path in it would write elsewhere)."""
+    check_file_stem(name)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {ext: out_dir / f"{name}.{ext}" for ext in ("json", "csv", "md")}

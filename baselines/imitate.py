@@ -28,7 +28,7 @@ Every episode is seeded from :data:`IMITATION_SEED_BASE` or :data:`SELECTION_SEE
 never from the protocol's 0-99. A state student (``obs_mode: state``) is trained the same
 way: the teacher still flies from sensors, the student reads the privileged observation.
 
-Writes into ``out_dir``: ``model.zip`` + ``vecnormalize.pkl`` (the selected student,
+Writes into ``out_dir``: ``model.zip`` + ``vecnormalize.npz`` / ``.pkl`` (the selected student,
 loadable by ``--policy ppo:OUT`` and ``uav-land train --init-model``), ``final/`` (the last
 iteration's), ``imitate.json`` (command, settings, per-iteration history) and
 ``imitation_curve.png``::
@@ -52,6 +52,7 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.imitation_config import ImitationConfig, MixtureComponent, load_imitation_config
+from baselines.normalization import save_statistics
 from uav_land_env import ENV_ID
 from uav_land_env.wrappers import (
     LearnerFeatures,
@@ -159,7 +160,7 @@ class Student:
     def save(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         self.model.save(str(folder / "model.zip"))
-        self.holder.save(str(folder / "vecnormalize.pkl"))
+        save_statistics(self.holder, folder)
 
     def close(self) -> None:
         self.holder.close()

@@ -5,6 +5,13 @@ The statistics are saved beside the model: ``vecnormalize.pkl`` next to ``model.
 ``best_model.zip``), and CheckpointCallback's ``<prefix>_vecnormalize_<n>_steps.pkl``
 next to ``<prefix>_<n>_steps.zip``; :func:`vecnormalize_path` finds them and
 :func:`load_statistics` reads them.
+
+A pickle runs any code it holds when loaded, so a model folder from elsewhere is code.
+:func:`save_statistics` therefore writes, beside SB3's ``vecnormalize.pkl`` (what SB3's own
+``VecNormalize.load`` reads), the same statistics as plain arrays in ``vecnormalize.npz``
+(:func:`write_statistics_npz`). :func:`load_statistics` reads the ``.npz`` when there is
+one, without pickle, and falls back to the pickle only for models saved before it, with a
+``UserWarning`` that names the file. (SB3's ``model.zip`` holds pickled objects too.)
 """
 
 from __future__ import annotations
@@ -12,9 +19,17 @@ from __future__ import annotations
 import json
 import pickle
 import re
+import warnings
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+
+#: Version of the ``vecnormalize.npz`` layout (its ``meta`` entry says which).
+STATISTICS_FORMAT = 1
+_SCALARS = ("clip_obs", "clip_reward", "gamma", "epsilon")
 
 
 def normalized(venv, hp: Mapping[str, Any], training: bool):
@@ -33,7 +48,9 @@ def normalized(venv, hp: Mapping[str, Any], training: bool):
 
 
 def vecnormalize_path(model_path: str | Path) -> Path | None:
-    """The statistics file saved beside ``model_path``, or None if there is none."""
+    """The statistics file saved beside ``model_path``, or None if there is none: the
+    ``.pkl`` where there is one (the name older tools copy; :func:`load_statistics` still
+    prefers the ``.npz`` beside it), else a lone ``.npz``."""
     model_path = Path(model_path)
     folder, stem = model_path.parent, model_path.stem
     candidates = []
@@ -41,7 +58,11 @@ def vecnormalize_path(model_path: str | Path) -> Path | None:
     if checkpoint:  # CheckpointCallback's naming
         candidates.append(folder / f"{checkpoint[1]}_vecnormalize_{checkpoint[2]}_steps.pkl")
     candidates += [folder / f"{stem}_vecnormalize.pkl", folder / "vecnormalize.pkl"]
-    return next((c for c in candidates if c.is_file()), None)
+    for candidate in candidates:
+        for path in (candidate, candidate.with_suffix(".npz")):
+            if path.is_file():
+                return path
+    return None
 
 
 def trained_with_normalization(model_path: str | Path) -> bool:
@@ -58,11 +79,133 @@ def trained_with_normalization(model_path: str | Path) -> bool:
     return False
 
 
+def save_statistics(normalizer: Any, folder_or_path: str | Path) -> tuple[Path, Path]:
+    """Save a VecNormalize's statistics twice: SB3's pickle (``vecnormalize.pkl``) and the
+    pickle-free ``vecnormalize.npz`` beside it. ``folder_or_path``: a folder (which gets
+    both, created if need be) or the ``.pkl`` path. Returns ``(pkl, npz)``."""
+    path = Path(folder_or_path)
+    if path.suffix not in (".pkl", ".npz"):
+        path = path / "vecnormalize.pkl"
+    pkl, npz = path.with_suffix(".pkl"), path.with_suffix(".npz")
+    pkl.parent.mkdir(parents=True, exist_ok=True)
+    normalizer.save(str(pkl))
+    write_statistics_npz(normalizer, npz)
+    return pkl, npz
+
+
+def write_statistics_npz(normalizer: Any, path: str | Path) -> Path:
+    """Write what normalising needs (``obs_rms`` per key, ``ret_rms``, ``clip_obs``,
+    ``epsilon``, ``norm_obs_keys``, ...) as plain arrays: loading it runs no code. Also
+    converts an old model: ``write_statistics_npz(pickle.load(f), "vecnormalize.npz")``."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        raise ValueError(f"statistics path {str(path)!r} must end in .npz")
+    obs_rms = getattr(normalizer, "obs_rms", None)  # absent with norm_obs=False
+    if obs_rms is None:
+        stats = []
+    else:
+        stats = list(obs_rms.values()) if isinstance(obs_rms, dict) else [obs_rms]
+    arrays: dict[str, np.ndarray] = {}
+    for index, rms in enumerate(stats):
+        arrays.update(_rms_arrays(f"obs{index}", rms))
+    arrays.update(_rms_arrays("ret", normalizer.ret_rms))
+    norm_obs_keys = getattr(normalizer, "norm_obs_keys", None)
+    meta = {
+        "format": STATISTICS_FORMAT,
+        "norm_obs": bool(normalizer.norm_obs),
+        "norm_reward": bool(normalizer.norm_reward),
+        "norm_obs_keys": None if norm_obs_keys is None else [str(k) for k in norm_obs_keys],
+        # null: no observation statistics; [null]: one array (a Box space); else the keys.
+        "obs_keys": (None if obs_rms is None
+                     else [str(k) for k in obs_rms] if isinstance(obs_rms, dict) else [None]),
+        **{name: float(getattr(normalizer, name)) for name in _SCALARS},
+    }
+    arrays["meta"] = np.array(json.dumps(meta))
+    with path.open("wb") as handle:
+        np.savez(handle, **arrays)
+    return path
+
+
+def _rms_arrays(prefix: str, rms: Any) -> dict[str, np.ndarray]:
+    return {f"{prefix}_mean": np.asarray(rms.mean, dtype=np.float64),
+            f"{prefix}_var": np.asarray(rms.var, dtype=np.float64),
+            f"{prefix}_count": np.asarray(rms.count, dtype=np.float64)}
+
+
 def load_statistics(stats_path: str | Path):
     """The saved VecNormalize (its ``obs_rms`` / ``ret_rms``), frozen: no updates, rewards
-    left raw."""
-    with Path(stats_path).open("rb") as handle:
-        normalizer = pickle.load(handle)
+    left raw. Read from the ``.npz`` beside ``stats_path`` when there is one (no code runs),
+    else from the pickle, with a ``UserWarning``: unpickling runs any code the file holds."""
+    stats_path = Path(stats_path)
+    npz = stats_path.with_suffix(".npz")
+    if npz.is_file():
+        normalizer = read_statistics_npz(npz)
+    else:
+        if stats_path.suffix == ".npz":
+            raise ValueError(f"VecNormalize statistics {str(stats_path)!r} do not exist")
+        warnings.warn(
+            f"{stats_path}: loading VecNormalize statistics from a pickle, which runs any "
+            "code the file holds; load only models you trust (models saved with "
+            "baselines.normalization.save_statistics have a vecnormalize.npz beside it, "
+            "which loads without pickle)", UserWarning, stacklevel=2)
+        with stats_path.open("rb") as handle:
+            normalizer = pickle.load(handle)
     normalizer.training = False
     normalizer.norm_reward = False
     return normalizer
+
+
+def read_statistics_npz(path: str | Path):
+    """An SB3 ``VecNormalize`` (without a VecEnv: it normalises, it wraps nothing) built
+    from :func:`write_statistics_npz`'s arrays, with ``allow_pickle=False``."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+        meta = json.loads(str(arrays["meta"]))
+        state = _normalizer_state(meta, arrays)
+    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile) as error:
+        raise ValueError(f"{path} is not a readable VecNormalize statistics file "
+                         f"({type(error).__name__}: {error})") from None
+    normalizer = VecNormalize.__new__(VecNormalize)
+    normalizer.__setstate__(state)
+    # What VecEnvWrapper's attribute lookup reads: without it a missing attribute would
+    # recurse instead of raising AttributeError (a pickled one lacks it as well).
+    normalizer.class_attributes = {}
+    return normalizer
+
+
+def _normalizer_state(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The ``__setstate__`` mapping of a VecNormalize from the file's meta and arrays."""
+    if meta.get("format") != STATISTICS_FORMAT:
+        raise ValueError(f"format {meta.get('format')!r}, expected {STATISTICS_FORMAT}")
+    obs_keys = meta["obs_keys"]
+    obs_rms: Any = None
+    if obs_keys is not None:
+        stats = [_rms(arrays, f"obs{i}") for i in range(len(obs_keys))]
+        obs_rms = stats[0] if obs_keys == [None] else dict(zip(obs_keys, stats, strict=True))
+    norm_obs_keys = meta["norm_obs_keys"]
+    if norm_obs_keys is not None and not set(norm_obs_keys) <= set(obs_keys or ()):
+        raise ValueError(f"norm_obs_keys {norm_obs_keys} are not all in {obs_keys}")
+    state = {"norm_obs": bool(meta["norm_obs"]), "norm_reward": bool(meta["norm_reward"]),
+             "norm_obs_keys": norm_obs_keys, "ret_rms": _rms(arrays, "ret"),
+             "training": False, "old_reward": np.array([]),
+             **{name: float(meta[name]) for name in _SCALARS}}
+    if obs_rms is not None:
+        state["obs_rms"] = obs_rms
+    return state
+
+
+def _rms(arrays: dict[str, np.ndarray], prefix: str):
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    mean, var = arrays[f"{prefix}_mean"], arrays[f"{prefix}_var"]
+    count = arrays[f"{prefix}_count"]
+    if mean.dtype != np.float64 or var.shape != mean.shape or count.shape != ():
+        raise ValueError(f"{prefix}: mean {mean.shape} {mean.dtype}, var {var.shape}, count "
+                         f"{count.shape} do not make running statistics")
+    rms = RunningMeanStd(shape=mean.shape)
+    rms.mean, rms.var, rms.count = mean, var, float(count)
+    return rms

@@ -38,6 +38,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from baselines.arguments import check_output_file, check_output_folder
 from baselines.episode_log import (
     EpisodeLog,
     add_episode_arguments,
@@ -293,9 +294,7 @@ def make_reference_plots(log: EpisodeLog, out_dir: str | Path) -> list[Path]:
     """Write the five reference plots of ``log`` into ``out_dir`` (created); their paths."""
     if not isinstance(log, EpisodeLog):
         raise TypeError(f"log must be an EpisodeLog, got {type(log).__name__}")
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ValueError(f"plot folder {str(out_dir)!r} exists and is not a folder")
+    out_dir = check_output_folder(out_dir, "plot folder")
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, (plotter, size_in) in _PLOTTERS.items():
@@ -321,15 +320,25 @@ def add_plots_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default: results/plots)")
 
 
+def _checked_outputs(out_dir: Path, records: bool) -> Path:
+    """``out_dir``, checked (with every file it will get) before an episode is recorded."""
+    check_output_folder(out_dir)
+    names = [*PLOT_NAMES, *(("episode.npz", "episode.json") if records else ())]
+    for name in names:
+        check_output_file(out_dir / name, "output file")
+    return out_dir
+
+
 def run_plots(args: argparse.Namespace) -> int:
     """``uav-land plots``: 0 on success, 2 (with a message) on bad input."""
     def fail(message: str) -> int:
         print(f"uav-land plots: error: {message}", file=sys.stderr)
         return 2
 
-    out_dir = Path(args.out)
-    if out_dir.exists() and not out_dir.is_dir():
-        return fail(f"--out {str(out_dir)!r} exists and is not a folder")
+    try:
+        out_dir = _checked_outputs(Path(args.out), records=args.log is None)
+    except ValueError as error:
+        return fail(str(error))
     try:
         if args.log is not None:
             given = [f"--{name.replace('_', '-')}" for name in ("scenario", "seed", "max_steps")

@@ -8,6 +8,10 @@ with physical actions). A model trained on the learner observation
 (``env_kwargs.learner_observation``) drives an env of its raw ``obs_mode``: the policy
 computes the learner features itself, one stream per batch slot.
 
+The statistics come from ``vecnormalize.npz`` without pickle where it exists; an older
+model's ``vecnormalize.pkl`` is unpickled with a warning. A model folder is code all the
+same (SB3's ``model.zip`` holds pickled objects): load only models you trust.
+
 Example::
 
     env = gym.make("MovingPadLanding-v0", obs_mode=ppo_observation_mode("runs/mine"))
@@ -202,7 +206,7 @@ def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
         normalizer = load_statistics(stats_path)
     elif trained_with_normalization(model_path):
         raise ValueError(f"{model_path} was trained with VecNormalize but no statistics file "
-                         f"was found beside it (vecnormalize.pkl or the checkpoint's "
-                         f"*_vecnormalize_*_steps.pkl)")
+                         f"was found beside it (vecnormalize.npz, vecnormalize.pkl or the "
+                         f"checkpoint's *_vecnormalize_*_steps.pkl)")
     return PPOPolicy(model, normalizer, action_space, model_mode, model_path,
                      learner_features=features)

@@ -4,11 +4,11 @@ A recipe is a folder ``configs/ppo/<agent>/`` holding ``recipe.yaml`` and one
 hyperparameter file per part (:mod:`baselines.ppo_config`; parts inherit each other with
 ``base:``)::
 
-    description: PPO on privileged state observations, four parts.
-    model_dir: results/models/ppo_state    # where the shipped model lives
+    description: A student of the reference policy, then PPO.
+    model_dir: results/models/my_agent     # where the shipped model lives
     parts:                                 # run in this order
-      - {name: air, kind: train, config: air.yaml, timesteps: 1000000, n_envs: 2}
-      - {name: ground, kind: train, config: ground.yaml, n_envs: 2, output: best}
+      - {name: imitate, kind: imitate, config: imitate.yaml}
+      - {name: finetune, kind: train, config: finetune.yaml, n_envs: 2, output: best}
 
 Every part has ``name`` (its output folder), ``kind`` and ``config`` (a file in the
 recipe folder), and optionally ``output``: the model it hands on, ``final``
@@ -414,6 +414,8 @@ def run_recipe(recipe: Recipe, out_dir: str | Path, timesteps_scale: float = 1.0
     stats = vecnormalize_path(handed_on)
     if stats is not None:
         shutil.copyfile(stats, out / "vecnormalize.pkl")
+        if stats.with_suffix(".npz").is_file():  # the pickle-free copy of the statistics
+            shutil.copyfile(stats.with_suffix(".npz"), out / "vecnormalize.npz")
     last_record = planned[-1].out_dir / RECORD_FILES[planned[-1].part.kind]
     if last_record.is_file():
         shutil.copyfile(last_record, out / last_record.name)

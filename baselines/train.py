@@ -19,7 +19,7 @@ Example::
 
     from baselines.train import train
     from baselines.policy_loading import load_ppo_policy
-    model_path = train("configs/ppo/ppo_state/air.yaml", timesteps=20_000, out_dir="runs/try")
+    model_path = train("configs/examples/ppo_state.yaml", timesteps=20_000, out_dir="runs/try")
 """
 
 from __future__ import annotations
@@ -39,7 +39,12 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.arguments import non_negative_int, positive_int
-from baselines.normalization import load_statistics, normalized, vecnormalize_path
+from baselines.normalization import (
+    load_statistics,
+    normalized,
+    save_statistics,
+    vecnormalize_path,
+)
 from baselines.policy_loading import resolve_model_path
 from baselines.ppo_config import (
     VEC_ENVS,
@@ -174,7 +179,7 @@ def _callback_classes():
             normalizer = self.model.get_vec_normalize_env()
             if normalizer is not None:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                normalizer.save(str(self.path))
+                save_statistics(normalizer, self.path)
             return True
 
     class SeededEvalCallback(EvalCallback):
@@ -298,7 +303,7 @@ def train(
         model.save(str(model_path))
         normalizer = model.get_vec_normalize_env()
         if normalizer is not None:
-            normalizer.save(str(out / "vecnormalize.pkl"))
+            save_statistics(normalizer, out / "vecnormalize.pkl")
     finally:
         current = model.get_env() if model is not None else venv  # the current stage's
         if current is not None:
@@ -456,7 +461,7 @@ def plot_learning_curve(
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-land train``."""
     parser.add_argument("--config", required=True,
-                        help="PPO hyperparameter YAML, e.g. configs/ppo/ppo_state/air.yaml")
+                        help="PPO hyperparameter YAML, e.g. configs/examples/ppo_state.yaml")
     parser.add_argument("--timesteps", type=positive_int, default=None,
                         help="total env steps (default: the file's n_timesteps; 2e5 works)")
     parser.add_argument("--n-envs", type=positive_int, default=None,

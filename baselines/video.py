@@ -33,6 +33,7 @@ import cv2
 import gymnasium as gym
 import numpy as np
 
+from baselines.arguments import check_output_file
 from baselines.episode_log import (
     EpisodeLog,
     add_episode_arguments,
@@ -205,6 +206,9 @@ def write_episode_video(
         raise ValueError(f"video path {str(out_path)!r} must end in .mp4")
     if out_path.is_dir():
         raise ValueError(f"video path {str(out_path)!r} is a directory")
+    # Before the episode, not at its first frame: a folder that cannot be made would
+    # otherwise fail after the PyBullet env was built and the flight begun.
+    check_output_file(out_path, "video path")
     seed = check_seed(seed)
     max_steps = check_max_steps(max_steps)
     fps = _check_int("fps", fps, 1, 120)

@@ -29,8 +29,8 @@ sys.path.insert(0, str(ROOT))
 from baselines.arguments import positive_int  # noqa: E402
 from benchmarks._common import machine_facts, markdown_table, write_results  # noqa: E402
 
-CONFIGS = {"state": ROOT / "configs/ppo/ppo_state/air.yaml",
-           "sensors": ROOT / "configs/ppo/ppo_sensors/finetune1.yaml"}
+CONFIGS = {"state": ROOT / "configs/examples/ppo_state.yaml",
+           "sensors": ROOT / "configs/examples/ppo_sensors.yaml"}
 
 
 def _timing_config(source: Path, folder: Path) -> Path:

@@ -378,3 +378,19 @@ def test_sb3_monitor_and_success_rate_see_timeouts_as_failures():
             break
     assert info["episode"]["is_success"] == np.False_
     env.close()
+
+
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_step_and_render_before_reset_say_call_reset_first(render_mode):
+    # The raw class, without gym.make's OrderEnforcing: it used to raise AttributeError.
+    env = MovingPadLandingEnv(render_mode=render_mode)
+    with pytest.raises(RuntimeError, match=r"step\(\) called before reset\(\); call reset"):
+        env.step(np.zeros(4, np.float32))
+    if render_mode is not None:
+        with pytest.raises(RuntimeError, match=r"render\(\) called before reset\(\)"):
+            env.render()
+    env.reset(seed=0)
+    env.step(np.zeros(4, np.float32))
+    if render_mode is not None:
+        assert env.render().shape == (480, 640, 3)
+    env.close()

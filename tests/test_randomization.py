@@ -207,3 +207,25 @@ def test_bad_ranges_name_the_field(overrides, match):
 def test_enabled_must_be_a_bool():
     with pytest.raises(TypeError, match="randomization.enabled"):
         RandomizationConfig(enabled="yes")
+
+
+@pytest.mark.parametrize("overrides", [
+    {"sensors.gps.bias_m": 34.2},
+    {"rover.trajectory": "circle", "rover.circle_radius_m": 150.0},
+])
+def test_a_config_that_loads_resets_on_every_seed(overrides):
+    # Both pass the load-time check of the draws' ends; rebuilding each episode's copy
+    # used to scale the drawn values a second time and fail 33 (22) of these 100 resets.
+    env = gym.make("MovingPadLanding-v0", scenario="randomized", overrides=overrides)
+    for seed in range(100):
+        env.reset(seed=seed)
+    env.close()
+
+
+def test_an_episode_copy_is_one_draw_not_a_distribution():
+    config = load_config("randomized", {"sensors.gps.bias_m": 34.2})
+    values = draw_randomization(config.randomization, np.random.default_rng(5))
+    episode = episode_config(config, values)
+    assert not episode.randomization.enabled
+    assert episode.sensors.gps.bias_m == pytest.approx(34.2 * values["gps_noise_scale"])
+    assert config.randomization.enabled  # the nominal config is untouched

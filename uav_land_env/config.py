@@ -6,6 +6,13 @@ keys on top (``{"rover.speed_mps": 2.0}``). Every part of the simulation owns it
 parameters as a frozen dataclass that validates itself, so a bad value fails at load time
 with an error that names the field; an unknown key fails with the closest valid names.
 
+A mapping given for a section (in ``overrides``, or a scenario's ``tag_model:``) merges key
+by key into what it overrides: ``{"rover": {"speed_mps": 2.0}}`` changes the speed of the
+scenario's rover, not its trajectory. Inputs are bounded: at most
+:data:`MAX_NESTING_DEPTH` levels of nesting and :data:`MAX_LIST_LENGTH` elements in a list
+(100 fault windows, say); a YAML file must be UTF-8 text holding a non-empty mapping without
+duplicate keys, and ``1e0`` in it is a number (YAML 1.2), not a string.
+
 Example::
 
     config = load_config("seed_straight", {"rover.speed_mps": 2.0})
@@ -17,6 +24,8 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import numbers
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -24,12 +33,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from uav_land_env.randomization import RandomizationConfig, check_randomization_fits
 from uav_land_env.sensors.calibration import fitted_tag_model
 from uav_land_env.sensors.camera import CameraConfig
-from uav_land_env.sensors.camera_effects import CameraEffectsConfig
+from uav_land_env.sensors.camera_effects import CameraEffectsConfig, _check_monotonic
 from uav_land_env.sensors.camera_sensor import PerceptionConfig
 from uav_land_env.sensors.detector import DetectorConfig
 from uav_land_env.sensors.geometric_tags import GeometricTagModelConfig
@@ -60,6 +70,14 @@ def _installed_config_dir() -> Path:
 
 
 SCENARIO_DIR = _installed_config_dir() / "scenarios"
+
+#: Deepest nesting of mappings and lists a configuration may have (EnvConfig needs 5:
+#: ``faults.gps_dropout.windows[0].start_s``); deeper input is refused before Python's
+#: recursion limit turns it into a RecursionError.
+MAX_NESTING_DEPTH = 32
+#: Most elements of a variable-length list (fault windows, gust times, tags). Every window
+#: is checked at every step: 20,000 of them took 13 s to load and made a step 6x slower.
+MAX_LIST_LENGTH = 100
 
 
 @dataclass(frozen=True)
@@ -258,6 +276,7 @@ class EnvConfig:
         if not isinstance(self.name, str) or not isinstance(self.description, str):
             raise TypeError("name and description must be strings")
         check_rates(self.sensors, self.sim.control_hz)
+        check_distortion(self.camera_effects, self.camera)
         check_randomization_fits(self.randomization, self)
         bundle_x, bundle_y = self.bundle.pad_size_m
         roof_x, roof_y = self.rover.roof_size_m
@@ -270,6 +289,23 @@ class EnvConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (YAML-ready) of every value."""
         return _to_plain(self)
+
+
+def check_distortion(effects: CameraEffectsConfig, camera: CameraConfig) -> None:
+    """Raise if the lens distortion folds the image of ``camera`` (the remap of an RGB or
+    rendered-tag env would fail at construction; here it fails at load time, whatever the
+    obs_mode, naming the fields)."""
+    if not effects.has_distortion:
+        return
+    try:
+        _check_monotonic(effects, camera)
+    except ValueError as error:
+        raise ValueError(
+            f"camera_effects.k1 = {effects.k1:g} and camera_effects.k2 = {effects.k2:g} fold "
+            f"the image of the camera (camera.hfov_rad = {camera.hfov_rad:g}): the distorted "
+            "radius stops growing before the image corner; use smaller |k1|, |k2| (both in "
+            "[-1, 1], and monotonic out to the corner)"
+        ) from error
 
 
 # ----------------------------------------------------------------------------- loading
@@ -308,14 +344,81 @@ def named_yaml_path(kind: str, name: str | Path, directory: Path) -> Path:
     return path
 
 
+class _ConfigLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses duplicate keys (a second ``rover:`` block would
+    silently replace the first), bounds the nesting (the composer recurses: 2,000 levels
+    raise a RecursionError) and reads ``1e0`` as a float (YAML 1.2; PyYAML's 1.1 resolver
+    wants a dot and a signed exponent and reads it as a string)."""
+
+    def __init__(self, stream: Any) -> None:
+        super().__init__(stream)  # a binary file: the reader names it in every error
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > MAX_NESTING_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None, None, f"nested deeper than {MAX_NESTING_DEPTH} levels",
+                    self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            _check_unique_keys(self, node)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _check_unique_keys(loader: yaml.SafeLoader, node: yaml.MappingNode) -> None:
+    first_line: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":  # "<<: *anchor" may be overridden
+            continue
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            seen = key in first_line
+        except TypeError:  # unhashable: SafeLoader names it
+            continue
+        if seen:
+            raise yaml.constructor.ConstructorError(
+                None, None,
+                f"duplicate key {key!r} (first at line {first_line[key] + 1}): the second "
+                "would silently replace the first; merge them", key_node.start_mark)
+        first_line[key] = key_node.start_mark.line
+
+
+_ConfigLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _load_yaml(path: Path) -> Any:
+    with path.open("rb") as handle:
+        # The reader decodes (and may raise) already in the constructor.
+        loader = _ConfigLoader(handle)
+        try:
+            return loader.get_single_data()
+        finally:
+            loader.dispose()
+
+
 def read_yaml_mapping(path: Path) -> dict[str, Any]:
-    """``yaml.safe_load`` a file that must hold a mapping, with errors naming the file."""
+    """Load a YAML file that must hold a non-empty mapping, with errors naming the file
+    (and the line): not UTF-8 text, malformed, duplicate keys, too deeply nested, empty."""
+    path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = _load_yaml(path)
+    except yaml.reader.ReaderError as error:  # bytes that are not text
+        raise ValueError(f"{path} is not a UTF-8 YAML text file: {error}") from None
     except yaml.YAMLError as error:
-        raise ValueError(f"malformed YAML in {path}: {error}") from error
+        raise ValueError(f"malformed YAML in {path}: {error}") from None
     if data is None:
-        return {}
+        raise ValueError(f"{path} is empty (or holds only comments): it must hold a mapping "
+                         "of configuration sections")
     if not isinstance(data, dict):
         raise ValueError(
             f"{path} must hold a mapping of configuration sections, got {type(data).__name__}"
@@ -327,7 +430,15 @@ def load_config(
     scenario: str | Path | Mapping[str, Any] = "seed_straight",
     overrides: Mapping[str, Any] | None = None,
 ) -> EnvConfig:
-    """Build an :class:`EnvConfig` from a scenario (name, path or mapping) and overrides."""
+    """Build an :class:`EnvConfig` from a scenario (name, path or mapping) and overrides.
+
+    ``overrides`` maps dotted keys to values (``{"rover.speed_mps": 2.0}``); a mapping
+    given for a section merges into it key by key (``{"rover": {"speed_mps": 2.0}}`` keeps
+    the scenario's trajectory).
+    """
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise TypeError(f"overrides must be a mapping of dotted keys to values "
+                        f"({{'rover.speed_mps': 2.0}}), got {type(overrides).__name__}")
     if isinstance(scenario, Mapping):
         data = _deep_copy(dict(scenario))
         data.setdefault("name", "custom")
@@ -364,8 +475,28 @@ def _apply_override(data: dict[str, Any], dotted_key: str, value: Any) -> None:
             if not isinstance(section, dict):
                 raise ValueError(f"override key {dotted_key!r}: {part!r} is not a section")
             data, cls = section, hint_type
+        elif dataclasses.is_dataclass(hint_type) and isinstance(value, Mapping):
+            # A whole section merges: replacing it would reset every key not given (a
+            # circle scenario's {"rover": {"speed_mps": 2}} would drive straight).
+            data[part] = _merged(data.get(part), value, hint_type)
         else:
             data[part] = value
+
+
+def _merged(base: Any, update: Mapping[str, Any], cls: type) -> dict[str, Any]:
+    """``update`` merged key by key into the section mapping ``base`` of dataclass ``cls``:
+    nested sections merge too, every other value (lists included) replaces. New dicts
+    throughout, so neither input is changed. Unknown keys pass on to build_dataclass, which
+    names them."""
+    merged = dict(base) if isinstance(base, dict) else {}
+    hints = typing.get_type_hints(cls)
+    for key, value in update.items():
+        hint = hints.get(key) if isinstance(key, str) else None
+        if dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
+            merged[key] = _merged(merged.get(key), value, hint)
+        else:
+            merged[key] = value
+    return merged
 
 
 def build_dataclass(cls: type, data: Mapping[str, Any], path: str) -> Any:
@@ -384,6 +515,11 @@ def build_dataclass(cls: type, data: Mapping[str, Any], path: str) -> Any:
                 f"unknown configuration key {name!r}.{hint} "
                 f"Valid keys: {', '.join(fields)}"
             )
+        fitted = _fitted_default(fields[key], hints[key])
+        if fitted is not None and isinstance(value, Mapping):
+            # A section whose default is not its class's (the tag model fitted against the
+            # detector): the keys given change that default, not the class's guesses.
+            value = _merged(_to_plain(fitted), value, hints[key])
         kwargs[key] = _coerce(hints[key], value, name)
     try:
         return cls(**kwargs)
@@ -398,6 +534,21 @@ def build_dataclass(cls: type, data: Mapping[str, Any], path: str) -> Any:
         raise type(error)(message) from error
 
 
+def _fitted_default(field_: dataclasses.Field, hint: Any) -> Any:
+    """The default of a section field made by a factory other than its class (None if the
+    field is no section, or its default is the class's own)."""
+    factory = field_.default_factory
+    if not dataclasses.is_dataclass(hint) or factory is dataclasses.MISSING or factory is hint:
+        return None
+    return factory()
+
+
+def _is_real(value: Any) -> bool:
+    # numpy scalars (np.float32, np.int64) are numbers.Real, np.bool_ is not; bool is, but
+    # is refused so that `true` never passes for 1.0.
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def _coerce(hint: Any, value: Any, name: str) -> Any:
     if dataclasses.is_dataclass(hint):
         return build_dataclass(hint, value, name)
@@ -409,10 +560,15 @@ def _coerce(hint: Any, value: Any, name: str) -> Any:
         hint = next(o for o in options if o is not type(None))
         return _coerce(hint, value, name)
     if origin is tuple:
+        if isinstance(value, np.ndarray) and value.ndim == 1:
+            value = value.tolist()
         if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
             raise TypeError(f"{name} must be a list, got {value!r}")
         args = typing.get_args(hint)
         if len(args) == 2 and args[1] is Ellipsis:
+            if len(value) > MAX_LIST_LENGTH:
+                raise ValueError(f"{name} must have at most {MAX_LIST_LENGTH} elements, got "
+                                 f"{len(value)}")
             return tuple(_coerce(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise ValueError(f"{name} must have {len(args)} elements, got {len(value)}")
@@ -423,7 +579,7 @@ def _coerce(hint: Any, value: Any, name: str) -> Any:
             raise TypeError(f"{name} must be true or false, got {value!r}")
         return value
     if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if not _is_real(value):
             raise TypeError(f"{name} must be a number, got {value!r}")
         try:
             return float(value)
@@ -431,9 +587,9 @@ def _coerce(hint: Any, value: Any, name: str) -> Any:
             raise ValueError(f"{name} must be a finite number, got an integer of "
                              f"{value.bit_length()} bits (beyond float64)") from None
     if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):  # np.int64 too
             raise TypeError(f"{name} must be an integer, got {value!r}")
-        return value
+        return int(value)
     if hint is str:
         if not isinstance(value, str):
             raise TypeError(f"{name} must be a string, got {value!r}")
@@ -453,9 +609,12 @@ def _to_plain(value: Any) -> Any:
     return value
 
 
-def _deep_copy(value: Any) -> Any:
+def _deep_copy(value: Any, depth: int = 0) -> Any:
+    if isinstance(value, (dict, list)) and depth >= MAX_NESTING_DEPTH:
+        raise ValueError(f"the scenario mapping is nested deeper than {MAX_NESTING_DEPTH} "
+                         "levels")
     if isinstance(value, dict):
-        return {k: _deep_copy(v) for k, v in value.items()}
+        return {k: _deep_copy(v, depth + 1) for k, v in value.items()}
     if isinstance(value, list):
-        return [_deep_copy(v) for v in value]
+        return [_deep_copy(v, depth + 1) for v in value]
     return value

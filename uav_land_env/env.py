@@ -294,6 +294,9 @@ class MovingPadLandingEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self._closed:
             raise RuntimeError("step() called on a closed environment; create a new one")
+        # gym.make's OrderEnforcing catches this; without it, an AttributeError deep inside.
+        if not self._has_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
         if self._outcome is not None:
             raise RuntimeError(
                 f"the episode has ended ({self._outcome}); call reset() before step()"
@@ -359,6 +362,9 @@ class MovingPadLandingEnv(gym.Env):
 
     def render(self) -> np.ndarray | None:
         """``rgb_array``: a 480x640 chase-camera frame; ``human``: the GUI follows the drone."""
+        if self.render_mode is not None and not self._has_reset:
+            raise RuntimeError("render() called before reset(); call reset() first (there is "
+                               "no drone to show yet)")
         if self.render_mode == "rgb_array":
             return self._chase_frame()
         if self.render_mode == "human":

@@ -160,6 +160,25 @@ def check_randomization_fits(randomization: RandomizationConfig, config: EnvConf
                     f"at the {side} end of their ranges, {names} draw an invalid {section}: "
                     f"{message}; narrow the ranges or move the nominal value inward"
                 ) from error
+        _check_drawn_lens(randomization, config, values, end)
+
+
+def _check_drawn_lens(randomization: RandomizationConfig, config: EnvConfig,
+                      values: dict[str, float], end: float) -> None:
+    """The lens must not fold the image of a drawn camera either (a shorter focal length
+    widens the view out to where the distortion turns back)."""
+    # Imported here: uav_land_env.config imports this module.
+    from uav_land_env.config import check_distortion
+
+    try:
+        check_distortion(config.camera_effects, _scaled_camera(config, values))
+    except ValueError as error:
+        side = "low" if end < 0 else "high"
+        raise ValueError(
+            f"at the {side} end of its range, randomization.camera_focal_length_fraction = "
+            f"{randomization.camera_focal_length_fraction:g} draws a camera whose image the "
+            f"lens folds: {error}; narrow the range or weaken the distortion"
+        ) from error
 
 
 def draw_randomization(
@@ -203,7 +222,14 @@ def _values(randomization: RandomizationConfig, u: np.ndarray) -> dict[str, floa
 
 def episode_config(config: EnvConfig, values: dict[str, float]) -> EnvConfig:
     """The nominal ``config`` with one episode's drawn ``values`` (from
-    :func:`draw_randomization`) applied; every section validates itself again."""
+    :func:`draw_randomization`) applied; every section validates itself again.
+
+    The copy is one draw, not a distribution: its ``randomization`` is disabled. Were it
+    not, rebuilding it would check the drawn values against the ranges once more, scaling
+    them a second time (a GPS bias of 34.2 m drawn to 44 m, then checked as 58 m), and
+    refuse at reset a draw that :func:`check_randomization_fits` allowed for the nominal
+    configuration. Every draw lies between the ends that check covers.
+    """
     return dataclasses.replace(
         config,
         airframe=_scaled_airframe(config, values),
@@ -211,6 +237,7 @@ def episode_config(config: EnvConfig, values: dict[str, float]) -> EnvConfig:
         sensors=_scaled_sensors(config, values),
         tag_model=_scaled_tag_model(config, values),
         rover=_scaled_rover(config, values),
+        randomization=dataclasses.replace(config.randomization, enabled=False),
     )
 
 

@@ -7,6 +7,7 @@ and what would be accepted, so that a typo in a scenario YAML is fixed in one tr
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -14,10 +15,12 @@ from typing import Any
 def check_finite(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise if it is not a finite real number.
 
-    ``-0.0`` comes back as ``0.0``: it passes every ``>= 0`` check, but a generator's
-    ``uniform(-x, x)`` reads the sign and refuses ``uniform(0.0, -0.0)``.
+    Any real number is accepted, numpy scalars (``np.float32``, ``np.int64``) included;
+    bools are not (``np.bool_`` is no ``numbers.Real``). ``-0.0`` comes back as ``0.0``: it
+    passes every ``>= 0`` check, but a generator's ``uniform(-x, x)`` reads the sign and
+    refuses ``uniform(0.0, -0.0)``.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     try:
         value = float(value)
@@ -62,8 +65,9 @@ def check_non_negative(name: str, value: Any) -> float:
 
 
 def check_int_range(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
-    """Check that ``value`` is an integer (not a bool) inside ``[low, high]``."""
-    if isinstance(value, bool) or not isinstance(value, int):
+    """Check that ``value`` is an integer (not a bool; numpy integers too) inside
+    ``[low, high]``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
     if (low is not None and value < low) or (high is not None and value > high):
         raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value}")

@@ -122,62 +122,38 @@ def test_bad_bases_are_named(tmp_path, text, match):
 
 
 # ----------------------------------------------------------------------------- shipped recipes
-def _recorded_config(model_dir: Path) -> dict:
-    return json.loads((model_dir / "training.json").read_text())["config"]
-
-
 @pytest.mark.parametrize("agent", ["ppo_state", "ppo_sensors"])
-def test_shipped_recipes_load_and_end_with_the_shipped_models_settings(agent):
+def test_shipped_recipes_are_one_imitation_over_the_whole_suite(agent):
+    from baselines.imitation_config import load_imitation_config
+    from baselines.suites import load_suite
+
     recipe = load_recipe(agent)
     assert agent in available_recipes()
     assert recipe.model_dir == f"results/models/{agent}"
-    last = recipe.parts[-1]
-    assert last.kind == "train" and last.output == "best"
-    # The last part resolves to the settings the shipped model was trained with, as
-    # recorded in its training.json (keys added to the schema since are at their default).
-    hp = json.loads(json.dumps(load_hyperparameters(last.config), default=str))
-    assert hp["env_kwargs"].pop("learner_observation") is False
-    assert hp == _recorded_config(REPO / recipe.model_dir)
+    assert [(p.name, p.kind) for p in recipe.parts] == [("imitate", "imitate")]
+    config = load_imitation_config(recipe.parts[0].config)
+    assert config.obs_mode == agent.removeprefix("ppo_")
+    # The mixture covers every scenario of the standard suite, and the checkpoint is
+    # selected on all of them.
+    suite = set(load_suite("standard").scenarios)
+    assert suite <= {c.scenario for c in config.components}
+    assert set(config.selection_scenarios) == suite
+    # The shipped model is this recipe's: its record names the recipe's config.
+    record = json.loads((REPO / recipe.model_dir / "imitate.json").read_text())
+    assert record["config_path"] == f"configs/ppo/{agent}/imitate.yaml"
+    assert record["obs_mode"] == config.obs_mode
 
 
-def test_shipped_recipe_chains(capsys):
-    state = load_recipe("ppo_state")
-    assert [(p.name, p.kind, p.output) for p in state.parts] == [
-        ("air", "train", "final"), ("ground", "train", "final"),
-        ("takeoff", "train", "best"), ("precision", "train", "best")]
-    assert state.parts[0].arguments == {"timesteps": 1_000_000, "n_envs": 2}
-    sensors = load_recipe("ppo_sensors")
-    assert [(p.name, p.kind) for p in sensors.parts] == [
-        ("student", "distill"), ("finetune1", "train"), ("finetune2", "train")]
-    assert sensors.parts[0].arguments == {"teacher": "results/models/ppo_state",
-                                          "iterations": 12, "episodes": 60}
-    # Each part's YAML inherits the one before and lists what it changes.
-    for recipe in (state, sensors):
-        for before, part in zip(recipe.parts, recipe.parts[1:], strict=False):
-            text = part.config.read_text()
-            assert f"base: {before.config.name}" in text
-            assert len(text) < len(recipe.parts[0].config.read_text())
-
-
-def test_dry_run_prints_the_chained_commands(capsys, tmp_path):
+def test_dry_run_prints_the_command(capsys, tmp_path):
     out = tmp_path / "out"
-    assert main(["reproduce", "ppo_state", "--dry-run", "--out", str(out)]) == 0
+    assert main(["reproduce", "ppo_sensors", "--dry-run", "--out", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    steps = [line for line in lines if line[:2] in ("1.", "2.", "3.", "4.")]
-    assert [s.split(" (")[0] for s in steps] == ["1. air", "2. ground", "3. takeoff",
-                                                 "4. precision"]
-    assert "--timesteps 1000000 --n-envs 2" in steps[0] and "--init-model" not in steps[0]
-    assert f"--init-model {out}/air/model.zip" in steps[1]
-    assert f"--init-model {out}/ground/model.zip" in steps[2]
-    assert f"--init-model {out}/takeoff/best/best_model.zip" in steps[3]
-    assert lines[-1].startswith(f"then: {out}/precision/best/best_model.zip")
+    steps = [line for line in lines if line[:2] == "1."]
+    assert len(steps) == 1 and steps[0].startswith("1. imitate")
+    assert "uav-land imitate --config configs/ppo/ppo_sensors/imitate.yaml" in steps[0]
     assert not out.exists()  # a dry run writes nothing
-    assert main(["reproduce", "ppo_sensors", "--dry-run", "--timesteps-scale", "0.01"]) == 0
-    text = capsys.readouterr().out
-    assert ("uav-land distill --teacher results/models/ppo_state --config "
-            "configs/ppo/ppo_sensors/student.yaml --iterations 12 --episodes 1") in text
-    assert "--timesteps 6000 " in text and "--timesteps 14000 " in text
-    assert "runs/reproduce/ppo_sensors/finetune1/best/best_model.zip" in text
+    assert main(["reproduce", "ppo_state", "--dry-run", "--timesteps-scale", "0.01"]) == 0
+    assert "--episodes 1 " in capsys.readouterr().out
 
 
 def test_reproduce_lists_the_recipes_and_rejects_unknown_agents(capsys):
@@ -209,6 +185,17 @@ def _recipe(folder: Path, text: str = RECIPE, eval_freq: int = 64) -> Path:
                                    "  eval_freq: 0\n")
     _write(folder / "recipe.yaml", text)
     return folder
+
+
+def test_dry_run_of_a_chain_starts_each_part_from_the_one_before(tmp_path, capsys):
+    folder = _recipe(tmp_path / "r")
+    out = tmp_path / "out"
+    assert main(["reproduce", str(folder), "--dry-run", "--out", str(out)]) == 0
+    steps = [line for line in capsys.readouterr().out.splitlines() if line[:2] in ("1.", "2.")]
+    assert [s.split(" (")[0] for s in steps] == ["1. first", "2. second"]
+    assert "--init-model" not in steps[0]
+    assert f"--init-model {out}/first/best/best_model.zip" in steps[1]
+    assert not out.exists()  # a dry run writes nothing
 
 
 @pytest.mark.parametrize(("old", "new", "match"), [

@@ -33,9 +33,8 @@ from baselines.ppo_config import load_hyperparameters
 from baselines.train import add_train_arguments, run_train
 
 REPO = Path(__file__).resolve().parents[2]
-#: Every hyperparameter file of the shipped recipes (configs/ppo/<agent>/).
-SHIPPED = sorted((REPO / "configs/ppo").glob("ppo_*/*.yaml"))
-SHIPPED = [p for p in SHIPPED if p.name not in ("recipe.yaml", "imitate.yaml")]
+#: The example PPO hyperparameter files (configs/examples/ppo_<obs_mode>.yaml).
+SHIPPED = sorted((REPO / "configs/examples").glob("ppo_*.yaml"))
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 TINY = """\
@@ -70,10 +69,14 @@ def write(tmp_path: Path, text: str, name: str = "ppo.yaml") -> Path:
 
 
 # ----------------------------------------------------------------------------- hyperparameters
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_both_example_configs_exist():
+    assert [p.name for p in SHIPPED] == ["ppo_sensors.yaml", "ppo_state.yaml"]
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
 def test_shipped_configs_load(path):
     hp = load_hyperparameters(path)
-    obs_mode = path.parent.name.removeprefix("ppo_")
+    obs_mode = path.stem.removeprefix("ppo_")
     assert hp["policy"] == "MultiInputPolicy"
     assert hp["env_kwargs"]["obs_mode"] == obs_mode
     assert hp["env_kwargs"]["action_scale"] == "normalized"
@@ -94,7 +97,7 @@ def test_shipped_configs_load(path):
 
 
 def test_the_from_scratch_curriculum_starts_above_a_stopped_rover():
-    hp = load_hyperparameters(REPO / "configs/ppo/ppo_state/air.yaml")
+    hp = load_hyperparameters(REPO / "configs/examples/ppo_state.yaml")
     stages = hp["curriculum"]
     first = stages[0]
     assert (first["start_timesteps"], first["scenario"]) == (0, "airborne_random")

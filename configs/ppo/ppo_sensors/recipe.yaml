@@ -1,14 +1,15 @@
-# uav-land reproduce ppo_sensors (uav-land reproduce ppo_sensors --dry-run prints the
-# commands). Each PPO part starts from the previous part's output model and its
-# VecNormalize statistics; what each part reached: results/models/ppo_sensors/README.md.
+# uav-land reproduce ppo_sensors (--dry-run prints the command). What it reached:
+# results/models/ppo_sensors/README.md.
 description: >
-  PPO on sensor observations: a student distilled by DAgger from the shipped PPO-state
-  agent, then two PPO fine-tunes.
+  PPO-sensors: an SB3 PPO actor on the frame-invariant learner observation of the sensors
+  observation (uav_land_env.wrappers), trained by DAgger from the reference policy over a
+  mixture that covers the standard suite (every trajectory kind, speeds to 3.5 m/s, starts
+  all round home, wind, randomisation, every fault kind, low-battery aborts), with a
+  curriculum advanced by the student's measured success and the checkpoint selected on the
+  whole suite with training seeds.
 model_dir: results/models/ppo_sensors
 parts:
-  # DAgger: 12 iterations of 60 episodes; the labels are the teacher's actions from the
-  # privileged state observation.
-  - {name: student, kind: distill, config: student.yaml, teacher: results/models/ppo_state,
-     iterations: 12, episodes: 60}
-  - {name: finetune1, kind: train, config: finetune1.yaml, n_envs: 2, output: best}
-  - {name: finetune2, kind: train, config: finetune2.yaml, n_envs: 2, output: best}
+  # The shipped run was stopped after 8 of imitate.yaml's 10 iterations (the time of the
+  # session it ran in); the student it selected is iteration 4's. `iterations: 8` runs
+  # exactly that much again.
+  - {name: imitate, kind: imitate, config: imitate.yaml, iterations: 8}

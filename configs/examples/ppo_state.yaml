@@ -1,12 +1,14 @@
-# ppo_state, part 1 of 4 (recipe.yaml): PPO on privileged state observations from scratch,
-# landing from the air. The other parts inherit this file (base:) and list what they change.
+# An example PPO hyperparameter file (not a shipped recipe): PPO on privileged state
+# observations from scratch, landing from the air, then from the ground. It was part 1 of
+# the earlier four-part PPO-state agent (results/models/HISTORY.md), and it is the state
+# workload of benchmarks/ppo_throughput.py. A file of your own can inherit it with
+# `base: ppo_state.yaml` and list only what it changes.
 # RL Zoo layout: the top-level key is the env id; the keys beyond RL Zoo's (vec_env,
 # curriculum, eval_*, checkpoint_freq, init_log_std, base) are this benchmark's
-# (baselines/ppo_config.py). Train this part alone:
-#   uav-land train --config configs/ppo/ppo_state/air.yaml --out runs/air
+# (baselines/ppo_config.py). Train:
+#   uav-land train --config configs/examples/ppo_state.yaml --out runs/ppo_state
 MovingPadLanding-v0:
-  # 2 M steps = 28 h of simulated flight, about 40 min at ~900 steps/s on 2 cores. (The
-  # recipe runs 1 M of them, recipe.yaml's timesteps: its fifth stage is never reached.)
+  # 2 M steps = 28 h of simulated flight, about 40 min at ~900 steps/s on 2 cores.
   n_timesteps: !!float 2e6
   policy: MultiInputPolicy  # the observation is a Dict of float32 Boxes
   # One env process per core. The rollout is n_steps x n_envs steps, so it grows with the

@@ -1,11 +1,10 @@
-# ppo_sensors, the student (recipe.yaml, part 1 of 3): a sensors policy distilled from the
-# PPO-state agent by DAgger (uav-land distill: the student's network, normalisation and
-# episodes are this file's; the labels are PPO-state's actions from the privileged state
-# observation). The PPO keys (budget, learning rate, evaluation) are the fine-tunes': they
-# inherit this file (base:). RL Zoo layout; the keys beyond RL Zoo's are this benchmark's
-# (baselines/ppo_config.py).
+# An example PPO hyperparameter file (not a shipped recipe): a 256x256 PPO policy on the
+# raw sensors observation. It was the student of the earlier distilled PPO-sensors agent
+# (uav-land distill --config this file; results/models/HISTORY.md) and its fine-tunes, and
+# it is the sensors workload of benchmarks/ppo_throughput.py. RL Zoo layout; the keys
+# beyond RL Zoo's are this benchmark's (baselines/ppo_config.py).
 MovingPadLanding-v0:
-  # The first PPO fine-tune's budget (distillation counts episodes, not steps).
+  # A fine-tune's budget (distillation counts episodes, not steps).
   n_timesteps: !!float 6e5
   # The action std of the student (distillation fits only the mean) and of the fine-tune.
   init_log_std: -2.3
