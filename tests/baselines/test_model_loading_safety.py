@@ -120,18 +120,20 @@ def test_the_npz_round_trips_every_normaliser(tmp_path: Path, kwargs: dict) -> N
 
 
 def test_a_real_model_acts_the_same_from_the_npz(tmp_path: Path) -> None:
-    if not (SHIPPED / "model.zip").is_file():
-        pytest.skip("the shipped ppo_state model is not in this checkout")
     old, new = tmp_path / "old", tmp_path / "new"
     for folder in (old, new):
         folder.mkdir()
-        for name in ("model.zip", "vecnormalize.pkl", "training.json"):
+        for name in ("model.zip", "vecnormalize.pkl"):
             shutil.copyfile(SHIPPED / name, folder / name)
     with (SHIPPED / "vecnormalize.pkl").open("rb") as handle:
         write_statistics_npz(pickle.load(handle), new / "vecnormalize.npz")
     _crafted_pickle(new / "vecnormalize.pkl", tmp_path / "ran.txt")
 
-    env = gym.make("MovingPadLanding-v0", obs_mode="state")
+    # The shipped model reads the learner observation: give it that directly, so the
+    # normalisers can be compared on the observations they normalise.
+    from uav_land_env.wrappers import LearnerObservation
+
+    env = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="state"))
     with pytest.warns(UserWarning, match="old.vecnormalize.pkl"):
         from_pickle = load_ppo_policy(old, env)
     with warnings.catch_warnings():
