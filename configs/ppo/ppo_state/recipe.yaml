@@ -11,5 +11,5 @@ model_dir: results/models/ppo_state
 parts:
   # The shipped run was stopped after 8 of imitate.yaml's 10 iterations (the time of the
   # session it ran in); the student it selected is iteration 6's. `iterations: 8` runs
-  # exactly that much again.
+  # the same 8 iterations again.
   - {name: imitate, kind: imitate, config: imitate.yaml, iterations: 8}
