@@ -401,30 +401,42 @@ class ReferencePolicy:
     """SB3-compatible wrapper: one :class:`ReferencePilot` per batch slot."""
 
     def __init__(self, calibration: Calibration, config: ReferencePolicyConfig | None = None,
-                 record_telemetry: bool = False) -> None:
+                 record_telemetry: bool = False, action_scale: str = "physical") -> None:
+        if action_scale not in ("physical", "normalized"):
+            raise ValueError(f"action_scale must be 'physical' or 'normalized' (the env's), got "
+                             f"{action_scale!r}")
         self.calibration = calibration
         self.config = config or ReferencePolicyConfig()
         self.record_telemetry = record_telemetry
+        # A normalized env takes [-1, 1] times its bounds, which are the autopilot limits of
+        # the calibration: divide the physical setpoint by them.
+        self.action_scale = action_scale
+        self._action_high = np.array(
+            [calibration.max_horizontal_speed_mps, calibration.max_horizontal_speed_mps,
+             calibration.max_up_speed_mps, calibration.max_yaw_rate_radps], dtype=np.float32)
         self.pilots: list[ReferencePilot] = []
         self.history: list[list[dict[str, Any]]] = []
 
     @classmethod
     def for_env(cls, env: Any, config: ReferencePolicyConfig | None = None,
                 record_telemetry: bool = False) -> ReferencePolicy:
-        """Build from an env (gymnasium env, wrapped or not, or an SB3 ``VecEnv``)."""
+        """Build from an env (gymnasium env, wrapped or not, or an SB3 ``VecEnv``); the
+        actions follow the env's ``action_scale`` (physical, or normalized to its bounds)."""
         if hasattr(env, "get_attr") and hasattr(env, "num_envs"):  # an SB3 VecEnv
             env_config = env.get_attr("config")[0]
             obs_mode = env.get_attr("obs_mode")[0]
+            action_scale = env.get_attr("action_scale")[0]
         else:
             unwrapped = getattr(env, "unwrapped", env)
             env_config = unwrapped.config
             obs_mode = getattr(unwrapped, "obs_mode", None)
+            action_scale = getattr(unwrapped, "action_scale", "physical")
         if obs_mode not in (None, "sensors", "rgb"):
             raise ValueError(
                 f"the reference policy needs obs_mode='sensors' (it never reads truth); this "
                 f"env has obs_mode={obs_mode!r}"
             )
-        return cls(Calibration.from_config(env_config), config, record_telemetry)
+        return cls(Calibration.from_config(env_config), config, record_telemetry, action_scale)
 
     def reset(self, slot: int | None = None) -> None:
         """Reset one slot (or all): call at the start of an episode."""
@@ -465,4 +477,6 @@ class ReferencePolicy:
             actions[i] = self.pilots[i].act(obs_i)
             if self.record_telemetry:
                 self.history[i].append(self.pilots[i].telemetry)
+        if self.action_scale == "normalized":
+            actions = actions / self._action_high
         return (actions if batched else actions[0]), None

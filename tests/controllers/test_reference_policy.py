@@ -435,3 +435,29 @@ def test_evaluate_policy_drives_the_reference_policy(env: gym.Env) -> None:
     assert outcomes == ["landed"]
     assert lengths == [expected_steps]
     assert rewards[0] == pytest.approx(expected_return, rel=1e-5)
+
+
+def test_a_normalized_env_gets_normalized_actions_and_the_same_flight() -> None:
+    physical = gym.make(ENV_ID, scenario="seed_straight")
+    normalized = gym.make(ENV_ID, scenario="seed_straight", action_scale="normalized")
+    try:
+        a_policy, b_policy = ReferencePolicy.for_env(physical), ReferencePolicy.for_env(normalized)
+        assert b_policy.action_scale == "normalized"
+        obs_a, _ = physical.reset(seed=1)
+        obs_b, _ = normalized.reset(seed=1)
+        high = physical.action_space.high
+        for step in range(400):
+            a, _ = a_policy.predict(obs_a, episode_start=step == 0)
+            b, _ = b_policy.predict(obs_b, episode_start=step == 0)
+            np.testing.assert_allclose(b * high, a, rtol=1e-6, atol=1e-6)
+            assert np.all(np.abs(b) <= 1.0)
+            obs_a, _, done_a, _, info_a = physical.step(a)
+            obs_b, _, done_b, _, info_b = normalized.step(b)
+            if done_a or done_b:
+                break
+        assert done_a and done_b and info_a["outcome"] == info_b["outcome"] == "landed"
+    finally:
+        physical.close()
+        normalized.close()
+    with pytest.raises(ValueError, match="action_scale must be"):
+        ReferencePolicy(a_policy.calibration, action_scale="unit")
