@@ -394,3 +394,21 @@ def test_step_and_render_before_reset_say_call_reset_first(render_mode):
     if render_mode is not None:
         assert env.render().shape == (480, 640, 3)
     env.close()
+
+
+def test_human_render_without_a_display_is_a_clear_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    with pytest.raises(RuntimeError, match="needs a display.*rgb_array"):
+        MovingPadLandingEnv(render_mode="human")
+
+
+def test_reset_after_close_is_the_same_clear_error_as_step():
+    env = MovingPadLandingEnv()
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(RuntimeError, match=r"reset\(\) called on a closed environment"):
+        env.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"step\(\) called on a closed environment"):
+        env.step(np.zeros(4, np.float32))

@@ -33,6 +33,21 @@ _FLOAT32_MAX = float(np.finfo(np.float32).max)
 _FLOAT32_MAX_INT = int(_FLOAT32_MAX)
 
 
+def _check_display() -> None:
+    """PyBullet's GUI ends the interpreter (exit 1, no exception) when it cannot open a
+    window: refuse ``render_mode="human"`` first where there is clearly no display."""
+    import os
+    import sys
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        raise RuntimeError(
+            "render_mode='human' opens PyBullet's GUI, which needs a display, and neither "
+            "DISPLAY nor WAYLAND_DISPLAY is set; use render_mode='rgb_array' (frames as "
+            "arrays) or run under a display (e.g. xvfb-run)"
+        )
+
+
 class MovingPadLandingEnv(gym.Env):
     """Land a PX4-like quadrotor on the AprilTag pad of a moving ground rover.
 
@@ -187,6 +202,8 @@ class MovingPadLandingEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": self.config.sim.control_hz}
 
+        if render_mode == "human":
+            _check_display()
         self._sim = Simulation(self.config, gui=render_mode == "human")
         self._odometry = DroneOdometry(self.config.sensors.drone_odometry)
         self._rover_sensors = RoverSensors(self.config.sensors)
@@ -227,6 +244,8 @@ class MovingPadLandingEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        if self._closed:
+            raise RuntimeError("reset() called on a closed environment; create a new one")
         super().reset(seed=seed)
         self._episode_index = 0 if seed is not None else self._episode_index + 1
         rng = self.np_random
