@@ -412,3 +412,19 @@ def test_reset_after_close_is_the_same_clear_error_as_step():
         env.reset(seed=0)
     with pytest.raises(RuntimeError, match=r"step\(\) called on a closed environment"):
         env.step(np.zeros(4, np.float32))
+
+
+def test_copies_of_the_env_are_refused_clearly():
+    import copy
+    import pickle
+
+    cloudpickle = pytest.importorskip("cloudpickle")
+    env = gym.make("MovingPadLanding-v0")
+    env.reset(seed=0)
+    for make_copy in (copy.deepcopy, copy.copy, pickle.dumps, cloudpickle.dumps):
+        with pytest.raises(TypeError, match="cannot be copied or pickled.*gym.make"):
+            make_copy(env.unwrapped)
+    with pytest.raises(TypeError, match="cannot be copied"):
+        copy.deepcopy(env)  # through gym.make's wrappers too
+    env.step(np.zeros(4, np.float32))  # the original is untouched
+    env.close()

@@ -395,6 +395,22 @@ class MovingPadLandingEnv(gym.Env):
             self._closed = True
             self._sim.close()
 
+    # A copy would share this env's PyBullet connection: stepping it would move the
+    # original, and deleting it would disconnect the original. Refuse copies clearly.
+    _NO_COPY = ("MovingPadLandingEnv cannot be copied or pickled: it owns a live PyBullet "
+                "connection that a copy would share. Make another env instead, e.g. "
+                "gym.make(env.spec) (or gym.make('MovingPadLanding-v0', **kwargs)), and "
+                "reset it with the same seed; a vector env pickles env factories, not envs")
+
+    def __deepcopy__(self, memo: dict) -> MovingPadLandingEnv:
+        raise TypeError(self._NO_COPY)
+
+    def __copy__(self) -> MovingPadLandingEnv:
+        raise TypeError(self._NO_COPY)
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        raise TypeError(self._NO_COPY)
+
     # ------------------------------------------------------------------ internals
     def _randomize(self, rng: np.random.Generator) -> dict[str, float] | None:
         """Draw this episode's domain randomisation and hand it to the parts it changes.
