@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.action_fit import fit_action_mean
 from baselines.arguments import positive_int
 from baselines.normalization import normalized, save_statistics
 from baselines.policy_loading import load_ppo_policy
@@ -146,8 +147,10 @@ def distill(
                 data_obs[key].extend(obs_batch[key])
                 if key in holder.obs_rms:
                     holder.obs_rms[key].update(batch)
-            loss = _fit(policy, optimizer, holder, data_obs, data_act, keys, epochs,
-                        batch_size, rng)
+            loss = fit_action_mean(
+                policy, optimizer,
+                holder.normalize_obs({key: np.stack(data_obs[key]) for key in keys}),
+                np.stack(data_act), epochs, batch_size, rng)
             n_student = sum(student_outcomes.values())
             history.append({
                 "iteration": iteration, "teacher_share": share, "samples": len(data_act),
@@ -181,36 +184,6 @@ def distill(
 def _rate(outcomes: Counter) -> str:
     n = sum(outcomes.values())
     return "-" if n == 0 else f"{outcomes['landed'] / n:.0%}"
-
-
-def _fit(policy, optimizer, holder, data_obs, data_act, keys, epochs: int, batch_size: int,
-         rng: np.random.Generator) -> float:
-    """Fit the policy's action mean to the labels; returns the last epoch's mean loss."""
-    import torch
-
-    raw = {key: np.stack(data_obs[key]) for key in keys}
-    normalised = holder.normalize_obs(raw)
-    obs_t = {key: torch.as_tensor(normalised[key], dtype=torch.float32) for key in keys}
-    act_t = torch.as_tensor(np.stack(data_act), dtype=torch.float32)
-    n = len(act_t)
-    policy.set_training_mode(True)
-    mean_loss = 0.0
-    for _ in range(epochs):
-        order = torch.as_tensor(rng.permutation(n))
-        total = 0.0
-        for start in range(0, n, batch_size):
-            index = order[start:start + batch_size]
-            features = policy.extract_features({k: v[index] for k, v in obs_t.items()},
-                                               policy.pi_features_extractor)
-            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
-            loss = torch.mean((mean - act_t[index]) ** 2)
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            total += loss.item() * len(index)
-        mean_loss = total / n
-    policy.set_training_mode(False)
-    return mean_loss
 
 
 def add_distill_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

@@ -51,6 +51,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from baselines.action_fit import fit_action_mean
 from baselines.imitation_config import ImitationConfig, MixtureComponent, load_imitation_config
 from baselines.normalization import save_statistics
 from uav_land_env import ENV_ID
@@ -123,39 +124,12 @@ class Student:
 
     def fit(self, observations: dict[str, np.ndarray], labels: np.ndarray,
             rng: np.random.Generator) -> float:
-        """Fit the action mean to ``labels`` (physical units); the last epoch's mean loss.
-
-        ``epochs`` passes over the data, or more when that is fewer than
-        ``min_gradient_steps`` batches (early iterations have little data).
-        """
-        import math
-
-        import torch
-
-        normalised = self.holder.normalize_obs(observations)
-        obs_t = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in normalised.items()}
-        act_t = torch.as_tensor(labels, dtype=torch.float32)
-        n, size = len(act_t), self.config.batch_size
-        epochs = max(self.config.epochs,
-                     math.ceil(self.config.min_gradient_steps / math.ceil(n / size)))
-        self.policy.set_training_mode(True)
-        mean_loss = 0.0
-        for _ in range(epochs):
-            order = torch.as_tensor(rng.permutation(n))
-            total = 0.0
-            for start in range(0, n, size):
-                index = order[start:start + size]
-                features = self.policy.extract_features({k: v[index] for k, v in obs_t.items()},
-                                                        self.policy.pi_features_extractor)
-                mean = self.policy.action_net(self.policy.mlp_extractor.forward_actor(features))
-                loss = torch.mean((mean - act_t[index]) ** 2)
-                self.optimizer.zero_grad()
-                loss.backward()
-                self.optimizer.step()
-                total += loss.item() * len(index)
-            mean_loss = total / n
-        self.policy.set_training_mode(False)
-        return mean_loss
+        """Fit the action mean to ``labels`` (physical units); the last epoch's mean loss
+        (``epochs`` passes over the data, at least ``min_gradient_steps`` batches)."""
+        c = self.config
+        return fit_action_mean(self.policy, self.optimizer,
+                               self.holder.normalize_obs(observations), labels, c.epochs,
+                               c.batch_size, rng, c.min_gradient_steps)
 
     def save(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
@@ -268,6 +242,7 @@ def imitate(
     data: dict[str, list[np.ndarray]] = defaultdict(list)
     labels: list[np.ndarray] = []
     active_since: dict[str, int] = {}
+    scenario_of = {c.name: c.scenario for c in config.components}
     level, level_iterations = 0, 0
     failure: dict[str, float] = {}
     history: list[dict[str, Any]] = []
@@ -310,14 +285,13 @@ def imitate(
                                np.concatenate(labels), rng)
             fit_s = time.perf_counter() - fit_start
             # Measured success of the student's own episodes drives the curriculum.
+            safe_by_name = {name: sum(v for k, v in counts.items()
+                                      if _safe(scenario_of[name], k))
+                            for name, counts in student_outcomes.items()}
             for name, counts in student_outcomes.items():
-                scenario = next(c.scenario for c in active if c.name == name)
-                n = sum(counts.values())
-                failure[name] = 1.0 - sum(v for k, v in counts.items()
-                                          if _safe(scenario, k)) / n
+                failure[name] = 1.0 - safe_by_name[name] / sum(counts.values())
             flown = sum(sum(c.values()) for c in student_outcomes.values())
-            safe = sum(v for name, counts in student_outcomes.items() for k, v in counts.items()
-                       if _safe(next(c.scenario for c in active if c.name == name), k))
+            safe = sum(safe_by_name.values())
             student_success = safe / flown if flown else None
             level_iterations += 1
             advanced = False

@@ -12,6 +12,7 @@ pytest.importorskip("stable_baselines3", reason="distillation needs the [rl] ext
 import uav_land_env  # noqa: E402, F401
 from baselines import distill as distill_module  # noqa: E402
 from baselines import train as train_module  # noqa: E402
+from baselines.action_fit import fit_action_mean  # noqa: E402
 from baselines.normalization import normalized  # noqa: E402
 from baselines.policy_loading import load_ppo_policy  # noqa: E402
 from baselines.ppo_config import load_hyperparameters, ppo_kwargs  # noqa: E402
@@ -100,10 +101,11 @@ def test_the_fit_learns_the_labels(tmp_path):
     labels = [np.full(4, np.tanh(h - heights.mean()), dtype=np.float32) for h in heights]
     optimizer = torch.optim.Adam(student.policy.parameters(), lr=3e-3)
     rng = np.random.default_rng(0)
-    before = distill_module._fit(student.policy, optimizer, holder, data_obs, labels, keys,
-                                 1, 64, rng)
-    after = distill_module._fit(student.policy, optimizer, holder, data_obs, labels, keys,
-                                60, 64, rng)
+    observations = holder.normalize_obs({key: np.stack(data_obs[key]) for key in keys})
+    before = fit_action_mean(student.policy, optimizer, observations, np.stack(labels), 1, 64,
+                             rng)
+    after = fit_action_mean(student.policy, optimizer, observations, np.stack(labels), 60, 64,
+                            rng)
     assert after < 0.2 * before
     holder.close()
 

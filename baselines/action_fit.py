@@ -1,0 +1,47 @@
+"""Behaviour cloning of an SB3 actor: fit its action mean to labelled observations.
+
+Both distillations use it: :mod:`baselines.distill` (a state PPO teacher's actions) and
+:mod:`baselines.imitate` (the reference policy's setpoints). Only the actor's mean is
+fitted (mean squared error); the action std and the critic are left as they are.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def fit_action_mean(policy, optimizer, observations: dict[str, np.ndarray],
+                    labels: np.ndarray, epochs: int, batch_size: int,
+                    rng: np.random.Generator, min_gradient_steps: int = 0) -> float:
+    """Fit ``policy``'s action mean to ``labels`` on ``observations`` (already normalised,
+    one ``(n, ...)`` array per key) by minibatch MSE; returns the last epoch's mean loss.
+
+    ``epochs`` passes over the data, or more when that is fewer than ``min_gradient_steps``
+    minibatches (little data early in a DAgger run).
+    """
+    import torch
+
+    obs_t = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in observations.items()}
+    act_t = torch.as_tensor(labels, dtype=torch.float32)
+    n = len(act_t)
+    epochs = max(epochs, math.ceil(min_gradient_steps / math.ceil(n / batch_size)))
+    policy.set_training_mode(True)
+    mean_loss = 0.0
+    for _ in range(epochs):
+        order = torch.as_tensor(rng.permutation(n))
+        total = 0.0
+        for start in range(0, n, batch_size):
+            index = order[start:start + batch_size]
+            features = policy.extract_features({k: v[index] for k, v in obs_t.items()},
+                                               policy.pi_features_extractor)
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            loss = torch.mean((mean - act_t[index]) ** 2)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += loss.item() * len(index)
+        mean_loss = total / n
+    policy.set_training_mode(False)
+    return mean_loss
