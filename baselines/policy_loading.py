@@ -32,6 +32,7 @@ from baselines.ppo_config import TRAINABLE_OBS_MODES
 from baselines.training_envs import RL_EXTRA_HINT
 from uav_land_env import ENV_ID
 from uav_land_env.observations import OBSERVATION_LAYOUTS
+from uav_land_env.wrappers import BatchedLearnerFeatures, learner_obs_mode_of
 
 #: The key the camera image adds to ``sensors`` in ``obs_mode="rgb"``.
 _RGB_EXTRA_KEYS = {"camera_image"}
@@ -61,17 +62,9 @@ def obs_mode_of(space: gym.spaces.Space) -> str | None:
     return mode
 
 
-def _learner_obs_mode_of(space: gym.spaces.Space) -> str | None:
-    try:
-        from uav_land_env.wrappers import learner_obs_mode_of
-    except ImportError:  # pragma: no cover - the wrapper ships with the env
-        return None
-    return learner_obs_mode_of(space)
-
-
 def _model_modes(space: gym.spaces.Space) -> tuple[str | None, bool]:
     """(raw obs_mode, learner?) of a model's observation space."""
-    learner_mode = _learner_obs_mode_of(space)
+    learner_mode = learner_obs_mode_of(space)
     if learner_mode is not None:
         return learner_mode, True
     mode = obs_mode_of(space)
@@ -175,7 +168,7 @@ def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
     model_mode, learner = _model_modes(model.observation_space)
     env_space = env.observation_space
     features = None
-    if learner and _learner_obs_mode_of(env_space) != model_mode:
+    if learner and learner_obs_mode_of(env_space) != model_mode:
         env_mode = obs_mode_of(env_space)
         accepted = ("sensors", "rgb") if model_mode == "sensors" else ("state",)
         if env_mode not in accepted:
@@ -183,15 +176,13 @@ def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
                 f"the PPO model {str(model_path)!r} was trained on the learner observation of "
                 f"obs_mode={model_mode!r} observations but the env gives obs_mode={env_mode!r}; "
                 f"make the env with obs_mode={model_mode!r}")
-        from uav_land_env.wrappers import BatchedLearnerFeatures
-
         features = BatchedLearnerFeatures(model_mode, _control_dt_s(env),
                                           getattr(env, "num_envs", 1))
     elif not learner:
         env_mode = obs_mode_of(env_space)
         if model_mode != env_mode:
             hint = (" (the env gives the learner observation: give it the raw one)"
-                    if _learner_obs_mode_of(env_space) else "")
+                    if learner_obs_mode_of(env_space) else "")
             raise ValueError(
                 f"the PPO model {str(model_path)!r} was trained on obs_mode={model_mode!r} "
                 f"observations but the env gives obs_mode={env_mode!r}{hint}; make the env "

@@ -22,17 +22,17 @@ autopilot_armed, autopilot_mode  1, 5   as observed
 battery_soc                      1      as observed
 rover_gps_offset_m               2      newest rover GPS fix minus the drone (0: never fixed)
 rover_gps_fit_offset_m           2      a line fitted to the fixes of the last
-                                        ``gps_window_s``, at the current time, minus the drone
+                                        ``GPS_WINDOW_S``, at the current time, minus the drone
 rover_gps_velocity_mps           2      that line's slope (0 until it has 3 fixes)
-rover_gps_age_s, rover_gps_new   1, 1   age clipped to ``max_age_s``; new-fix flag
+rover_gps_age_s, rover_gps_new   1, 1   age clipped to ``AGE_CLIP_S``; new-fix flag
 rover_odom_velocity_mps          2      wheel odometry in the rover's body frame, as observed
-rover_odom_age_s                 1      clipped to ``max_age_s``
+rover_odom_age_s                 1      clipped to ``AGE_CLIP_S``
 rover_imu_yaw_rate_radps         1      as observed
-rover_imu_age_s                  1      clipped to ``max_age_s``
+rover_imu_age_s                  1      clipped to ``AGE_CLIP_S``
 tag_visible, tag_ids_seen        1, 3   as observed
 tag_offset_m                     3      bundle minus drone (0 while the tag is not detected)
 tag_heading                      2      cos, sin of the bundle yaw minus the drone yaw
-tag_age_s                        1      clipped to ``max_age_s``
+tag_age_s                        1      clipped to ``AGE_CLIP_S``
 tag_pixel_center_px              2      as observed (the camera is body-fixed)
 tag_reprojection_error_px        1      as observed
 tag_memory_offset_m              3      the last detected offset, dead-reckoned since with
@@ -75,7 +75,7 @@ import numpy as np
 from gymnasium import spaces
 
 LEARNER_OBS_MODES = ("sensors", "state")
-MAX_AGE_S = 10.0  # ages are clipped here: "10 s or more" is as stale as "never"
+AGE_CLIP_S = 10.0  # ages are clipped here: "10 s or more" is as stale as "never"
 GPS_WINDOW_S = 3.0  # rover GPS fixes fitted by a line (1.2 m fixes at 10 Hz: ~0.25 m/s slope)
 PAD_VELOCITY_EMA = 0.15  # the reference system's smoothing of the tag velocity
 PAD_VELOCITY_MAX_GAP_S = 0.5  # detections further apart do not make a velocity sample
@@ -171,7 +171,7 @@ def _yaw_and_down(q: Sequence[float]) -> tuple[float, tuple[float, float, float]
 
 
 def _age(value: Any) -> float:
-    return min(float(value[0]), MAX_AGE_S)
+    return min(float(value[0]), AGE_CLIP_S)
 
 
 class LearnerFeatures:
@@ -254,7 +254,7 @@ class LearnerFeatures:
 
         # ---- rover GPS: newest fix, and a line through the fixes of the last window
         gps_age = float(obs["rover_gps_age_s"][0])
-        if gps_age < MAX_AGE_S:
+        if gps_age < AGE_CLIP_S:
             fix_time = t - gps_age
             if self._last_fix_time_s is None or fix_time > self._last_fix_time_s + 1e-6:
                 gx, gy = (float(v) for v in obs["rover_gps_position_m"])
@@ -262,7 +262,7 @@ class LearnerFeatures:
                 self._last_fix_time_s = fix_time
         while self._gps_fixes and self._gps_fixes[0][0] < t - GPS_WINDOW_S:
             self._gps_fixes.popleft()
-        if gps_age < MAX_AGE_S:
+        if gps_age < AGE_CLIP_S:
             gx, gy = (float(v) for v in obs["rover_gps_position_m"])
             gps_offset = _heading(c, s, gx - px, gy - py)
         else:
