@@ -14,7 +14,9 @@ the teacher's action, so the student learns to recover from its own mistakes:
   :mod:`uav_land_env.wrappers`, and acts in the same heading frame (the teacher's ENU
   setpoints are rotated into it for the labels); its action mean is fitted to the labels
   by mean squared error in physical units (m/s, rad/s), on all data so far (``epochs``
-  passes, at least ``min_gradient_steps`` batches);
+  passes, at least ``min_gradient_steps`` batches); states whose feet were within
+  ``near_pad_distance_m`` of the landing point can weigh ``near_pad_weight`` times more
+  (the distance is simulator truth, used only as a loss weight, never as an input);
 * the **curriculum** is a list of levels of mixture components. The next level joins the
   mixture once the student's measured success over the active components reaches
   ``advance_at_success`` (or after ``max_iterations_per_level``). Within the active ones,
@@ -40,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import sys
@@ -123,13 +126,21 @@ class Student:
             self.holder.obs_rms[key].update(batch[key])
 
     def fit(self, observations: dict[str, np.ndarray], labels: np.ndarray,
-            rng: np.random.Generator) -> float:
+            rng: np.random.Generator, pad_distance_m: np.ndarray | None = None) -> float:
         """Fit the action mean to ``labels`` (physical units); the last epoch's mean loss
-        (``epochs`` passes over the data, at least ``min_gradient_steps`` batches)."""
+        (``epochs`` passes over the data, at least ``min_gradient_steps`` batches).
+
+        With ``near_pad_weight`` other than 1, samples whose feet were within
+        ``near_pad_distance_m`` of the landing point (``pad_distance_m``, one per label)
+        weigh that much more: a 0.1 m/s error is a few centimetres at touchdown but nothing
+        in the chase, and unweighted MSE is dominated by the chase's larger setpoints."""
         c = self.config
+        weights = None
+        if c.near_pad_weight != 1.0 and pad_distance_m is not None:
+            weights = np.where(pad_distance_m <= c.near_pad_distance_m, c.near_pad_weight, 1.0)
         return fit_action_mean(self.policy, self.optimizer,
                                self.holder.normalize_obs(observations), labels, c.epochs,
-                               c.batch_size, rng, c.min_gradient_steps)
+                               c.batch_size, rng, c.min_gradient_steps, weights=weights)
 
     def save(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
@@ -164,14 +175,21 @@ class Episodes:
         return self._envs[key]
 
     def fly(self, scenario: str, overrides: dict[str, Any], seed: int, student: Student,
-            by_teacher: bool, label: bool) -> tuple[str, float | None, dict | None, np.ndarray]:
-        """One episode: (outcome, touchdown error, learner observations, teacher labels)."""
+            by_teacher: bool, label: bool
+            ) -> tuple[str, float | None, dict | None, np.ndarray, np.ndarray]:
+        """One episode: (outcome, touchdown error, learner observations, teacher labels,
+        true distance of the feet to the landing point at each labelled step).
+
+        The distance is simulator truth. It only weights the imitation loss; the student
+        never reads it."""
         env = self.env(scenario, overrides)
         inner = env.unwrapped
         features = LearnerFeatures(self.config.obs_mode, inner.config.sim.control_dt_s)
         obs, _ = env.reset(seed=seed)
         rows: dict[str, list[np.ndarray]] = defaultdict(list)
         labels: list[np.ndarray] = []
+        distances: list[float] = []
+        leg_m = inner.config.airframe.leg_length_m
         start = True
         while True:
             raw = obs if self.config.obs_mode == "sensors" else inner.privileged_observation()
@@ -185,6 +203,8 @@ class Episodes:
                 for key, value in learner.items():
                     rows[key].append(value)
                 labels.append(world_action_to_heading(teacher_action, yaw))
+                offset = inner.privileged_observation()["relative_position_m"]
+                distances.append(math.hypot(offset[0], offset[1], offset[2] + leg_m))
             action = (teacher_action if by_teacher
                       else heading_action_to_world(student.act(learner), yaw))
             obs, _, terminated, truncated, info = env.step(action)
@@ -193,7 +213,8 @@ class Episodes:
                 error = info.get("touchdown_error_m")
                 data = {k: np.stack(v) for k, v in rows.items()} if label else None
                 return (outcome, None if error is None else float(error), data,
-                        np.stack(labels) if label else np.zeros((0, 4), np.float32))
+                        np.stack(labels) if label else np.zeros((0, 4), np.float32),
+                        np.asarray(distances, dtype=np.float64))
 
     def close(self) -> None:
         for env in self._envs.values():
@@ -241,6 +262,7 @@ def imitate(
     episodes = Episodes(config)
     data: dict[str, list[np.ndarray]] = defaultdict(list)
     labels: list[np.ndarray] = []
+    pad_distances: list[np.ndarray] = []
     active_since: dict[str, int] = {}
     scenario_of = {c.name: c.scenario for c in config.components}
     level, level_iterations = 0, 0
@@ -263,7 +285,7 @@ def imitate(
                 age = iteration - active_since[component.name]
                 share = config.teacher_share[min(age, len(config.teacher_share) - 1)]
                 by_teacher = bool(rng.random() < share)
-                outcome, _, rows, episode_labels = episodes.fly(
+                outcome, _, rows, episode_labels, episode_distances = episodes.fly(
                     component.scenario, component.overrides,
                     IMITATION_SEED_BASE + 100_000 * seed + episode_index, student,
                     by_teacher=by_teacher, label=True)
@@ -272,6 +294,7 @@ def imitate(
                 for key, value in rows.items():
                     new_rows[key].append(value)
                 labels.append(episode_labels)
+                pad_distances.append(episode_distances)
                 outcomes[component.name][outcome] += 1
                 if not by_teacher:
                     student_outcomes[component.name][outcome] += 1
@@ -282,7 +305,7 @@ def imitate(
                 data[key].append(value)
             fit_start = time.perf_counter()
             loss = student.fit({k: np.concatenate(v) for k, v in data.items()},
-                               np.concatenate(labels), rng)
+                               np.concatenate(labels), rng, np.concatenate(pad_distances))
             fit_s = time.perf_counter() - fit_start
             # Measured success of the student's own episodes drives the curriculum.
             safe_by_name = {name: sum(v for k, v in counts.items()
@@ -338,7 +361,7 @@ def _select(episodes: Episodes, student: Student, config: ImitationConfig,
     for index, scenario in enumerate(config.selection_scenarios):
         outcomes = Counter()
         for k in range(config.selection_episodes):
-            outcome, error, _, _ = episodes.fly(
+            outcome, error, _, _, _ = episodes.fly(
                 scenario, {}, SELECTION_SEED_BASE + 10_000 * seed + 100 * index + k, student,
                 by_teacher=False, label=False)
             outcomes[outcome] += 1

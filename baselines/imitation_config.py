@@ -21,6 +21,8 @@ policy (:mod:`baselines.imitate`). Its sections::
       batch_size: 1024
       learning_rate: 1.0e-3
       max_episode_steps: 2400
+      near_pad_weight: 4.0         # loss weight of states whose feet are within ...
+      near_pad_distance_m: 1.0     # ... this distance of the landing point (others: 1)
     curriculum:                    # levels of the scenario mixture
       advance_at_success: 0.8      # measured student success over the active levels ...
       max_iterations_per_level: 3  # ... or this many iterations, whichever comes first
@@ -51,7 +53,8 @@ _SECTIONS = {"obs_mode", "tag_source", "student", "dagger", "curriculum", "selec
              "description"}
 _STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma"}
 _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
-           "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps"}
+           "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps",
+           "near_pad_weight", "near_pad_distance_m"}
 _CURRICULUM = {"advance_at_success", "max_iterations_per_level", "levels"}
 _SELECTION = {"scenarios", "episodes_per_scenario"}
 _COMPONENT = {"scenario", "overrides", "weight", "name"}
@@ -89,6 +92,8 @@ class ImitationConfig:
     batch_size: int
     learning_rate: float
     max_episode_steps: int
+    near_pad_weight: float
+    near_pad_distance_m: float
     advance_at_success: float
     max_iterations_per_level: int
     components: tuple[MixtureComponent, ...]
@@ -229,6 +234,10 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         max_episode_steps=_number(f"{path}: dagger.max_episode_steps",
                                   dagger.get("max_episode_steps", 2400), 1, 1_000_000,
                                   integer=True),
+        near_pad_weight=_number(f"{path}: dagger.near_pad_weight",
+                                dagger.get("near_pad_weight", 1.0), 1e-3, 1e3),
+        near_pad_distance_m=_number(f"{path}: dagger.near_pad_distance_m",
+                                    dagger.get("near_pad_distance_m", 1.0), 0.0, 100.0),
         advance_at_success=_number(f"{path}: curriculum.advance_at_success",
                                    curriculum.get("advance_at_success", 0.8), 0.0, 1.0),
         max_iterations_per_level=_number(

@@ -83,6 +83,38 @@ def test_the_fit_learns_a_label_the_observation_determines(tmp_path: Path) -> No
     assert last < 0.1 * first
 
 
+def test_near_pad_samples_weigh_more_in_the_fit(tmp_path: Path) -> None:
+    """Two contradicting labels for the same observations: the weighted fit settles near the
+    near-pad label, in proportion to the weights (the weighted mean minimises weighted MSE)."""
+    text = TINY.format(obs_mode="state").replace(
+        "max_episode_steps: 40", "max_episode_steps: 40\n  near_pad_weight: 9.0\n"
+        "  near_pad_distance_m: 1.0")
+    config = load_imitation_config(_write(tmp_path, text))
+    assert config.near_pad_weight == 9.0 and config.near_pad_distance_m == 1.0
+    student = Student(config, seed=0)
+    rng = np.random.default_rng(0)
+    n = 1024
+    obs = {key: np.zeros((2 * n, *space.shape), np.float32)
+           for key, space in student.model.observation_space.spaces.items()}
+    labels = np.zeros((2 * n, 4))
+    labels[:n, 0] = 1.0                                  # near the pad: vx = 1
+    distance = np.concatenate([np.full(n, 0.5), np.full(n, 3.0)])
+    student.update_statistics(obs)
+    for _ in range(20):
+        student.fit(obs, labels, rng, distance)
+    vx = student.act({k: v[0] for k, v in obs.items()})[0]
+    student.close()
+    assert vx == pytest.approx(0.9, abs=0.05)
+
+
+def test_the_fit_refuses_malformed_weights() -> None:
+    from baselines.action_fit import fit_action_mean
+
+    with pytest.raises(ValueError, match="weights must be 3 finite"):
+        fit_action_mean(None, None, {}, np.zeros((3, 4)), 1, 2, np.random.default_rng(0),
+                        weights=np.array([1.0, np.nan, 1.0]))
+
+
 def test_practice_goes_where_the_student_fails() -> None:
     good = MixtureComponent("good", "seed_straight", {}, 1.0, 0)
     bad = MixtureComponent("bad", "circle", {}, 1.0, 0)
