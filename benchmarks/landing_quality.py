@@ -3,7 +3,9 @@
 Runs the evaluation protocol (``baselines.evaluate``) for the reference policy on every
 scenario of the environment issue and checks the goals: ``seed_straight`` 100 % landings
 with a median touchdown error of at most 3 cm and a p95 of at most 8 cm; ``straight_fast``,
-``circle``, ``figure8``, ``lane_change``, ``stop_and_go`` at least 95 % landings each.
+``circle``, ``figure8``, ``lane_change``, ``stop_and_go`` at least 95 % landings each; the
+envelope scenarios ``circle_fast``, ``figure8_fast``, ``straight_10`` and ``gusty_touchdown``
+at least 95 % landings, a median touchdown error of at most 5 cm and no crash.
 
 Run:  python benchmarks/landing_quality.py [--episodes 100] [--tag-source geometric]
 Writes results/benchmarks/landing_quality.{json,csv,md}.
@@ -22,9 +24,12 @@ from _common import RESULTS_DIR, machine_facts  # noqa: E402
 from baselines.evaluate import evaluate, summarize, summary_table, write_evaluation  # noqa: E402
 
 SCENARIOS = ("seed_straight", "straight_fast", "circle", "figure8", "lane_change",
-             "stop_and_go", "random")
+             "stop_and_go", "random", "circle_fast", "figure8_fast", "straight_10",
+             "gusty_touchdown")
+ENVELOPE = ("circle_fast", "figure8_fast", "straight_10", "gusty_touchdown")
 GOAL_RATE = {"seed_straight": 1.0, "straight_fast": 0.95, "circle": 0.95, "figure8": 0.95,
-             "lane_change": 0.95, "stop_and_go": 0.95}
+             "lane_change": 0.95, "stop_and_go": 0.95, **{s: 0.95 for s in ENVELOPE}}
+GOAL_ENVELOPE_MEDIAN_M = 0.05
 GOAL_SEED_MEDIAN_M = 0.03
 GOAL_SEED_P95_M = 0.08
 
@@ -38,6 +43,10 @@ def goals_met(summary: dict) -> dict[str, bool]:
         median, p95 = summary["touchdown_error_median_m"], summary["touchdown_error_p95_m"]
         checks["median_error"] = median is not None and median <= GOAL_SEED_MEDIAN_M
         checks["p95_error"] = p95 is not None and p95 <= GOAL_SEED_P95_M
+    if scenario in ENVELOPE:
+        median = summary["touchdown_error_median_m"]
+        checks["median_error"] = median is not None and median <= GOAL_ENVELOPE_MEDIAN_M
+        checks["no_crash"] = summary["outcomes"].get("crashed", 0) == 0
     return checks
 
 
@@ -78,7 +87,9 @@ def main() -> None:
     with paths["md"].open("a") as handle:
         handle.write(
             "\nGoals: seed_straight 100 % landed, median error <= 3 cm, p95 <= 8 cm; the "
-            "other named scenarios >= 95 % landed (`random` is reported, without a goal).\n\n"
+            "other named scenarios >= 95 % landed (`random` is reported, without a goal); "
+            "the envelope scenarios (circle_fast, figure8_fast, straight_10, gusty_touchdown)"
+            " also a median error <= 5 cm and no crash.\n\n"
             + "\n".join(goals)
             + f"\n\nTag source: {args.tag_source}. Wall time {elapsed / 60:.1f} min on "
             f"{facts['cpu_count']} cores (one process), commit {facts['commit']}.\n"

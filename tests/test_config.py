@@ -54,7 +54,7 @@ def test_scenario_from_a_path_and_from_a_mapping(tmp_path):
         ("seed_straight", {"rovers.speed_mps": 1.0}, ValueError, "unknown override key"),
         ("seed_straight", {"rover.speed_mps.x": 1.0}, ValueError, "not a section"),
         ("seed_straight", {"rover.speed_mps": -1.0}, ValueError, "speed_mps"),
-        ("seed_straight", {"rover.speed_mps": 9.0}, ValueError, "speed_mps"),
+        ("seed_straight", {"rover.speed_mps": 12.5}, ValueError, "speed_mps"),
         ("seed_straight", {"rover.speed_mps": "fast"}, TypeError, "rover.speed_mps"),
         ("seed_straight", {"rover.trajectory": "zigzag"}, ValueError, "trajectory"),
         ("seed_straight", {"sim.control_hz": 17.0}, ValueError, "must divide"),
@@ -81,6 +81,16 @@ def test_scenario_from_a_path_and_from_a_mapping(tmp_path):
          r"autopilot.max_yaw_rate_radps must be in \[0.05, 6\]"),
         ("seed_straight", {"battery.capacity_wh": 5e-324}, ValueError, "battery.capacity_wh"),
         ("seed_straight", {"camera.near_clip_m": 1e300}, ValueError, "near_clip_m"),
+        # A rover as fast as the autopilot's horizontal limit could never be caught.
+        ("seed_straight", {"rover.speed_mps": 12.0}, ValueError,
+         "rover can drive at 12 m/s.*autopilot.max_horizontal_speed_mps = 12"),
+        ("seed_straight", {"rover.speed_mps": 11.0, "rover.speed_jitter_mps": 1.5}, ValueError,
+         "rover can drive at 12 m/s"),
+        ("randomized", {"rover.speed_mps": 9.0, "randomization.rover_speed_mps": 3.5},
+         ValueError,
+         r"rover can drive at 12 m/s \(rover.speed_mps \+ rover.speed_jitter_mps \+ "
+         "randomization.rover_speed_mps"),
+        ("seed_straight", {"rover.speed_mps": 12.5}, ValueError, r"rover.speed_mps.*\[0, 12\]"),
         # Randomisation must keep every drawable episode valid.
         ("randomized", {"rover.circle_radius_m": 190.0}, ValueError,
          "randomization.rover_trajectory_fraction.*rover.circle_radius_m must be in "
@@ -94,6 +104,13 @@ def test_scenario_from_a_path_and_from_a_mapping(tmp_path):
 def test_bad_configuration_is_a_clear_error(scenario, overrides, error, match):
     with pytest.raises(error, match=match):
         load_config(scenario, overrides)
+
+
+def test_the_rover_may_drive_up_to_12_mps_when_the_autopilot_is_faster():
+    config = load_config("seed_straight", {"rover.speed_mps": 12.0,
+                                           "autopilot.max_horizontal_speed_mps": 14.0})
+    assert config.rover.speed_mps == 12.0
+    assert load_config("straight_10").rover.speed_mps == 10.0
 
 
 def test_malformed_yaml_names_the_file(tmp_path):

@@ -50,6 +50,7 @@ from uav_land_env.sim.autopilot import AutopilotConfig
 from uav_land_env.sim.battery import BatteryConfig
 from uav_land_env.sim.faults import FaultsConfig
 from uav_land_env.sim.rover import RoverConfig
+from uav_land_env.sim.trajectories import MAX_ROVER_SPEED_MPS
 from uav_land_env.sim.wind import WindConfig
 from uav_land_env.validation import (
     check_choice,
@@ -278,6 +279,7 @@ class EnvConfig:
         check_rates(self.sensors, self.sim.control_hz)
         check_distortion(self.camera_effects, self.camera)
         check_randomization_fits(self.randomization, self)
+        check_rover_catchable(self)
         bundle_x, bundle_y = self.bundle.pad_size_m
         roof_x, roof_y = self.rover.roof_size_m
         if bundle_x > roof_x + 1e-9 or bundle_y > roof_y + 1e-9:
@@ -289,6 +291,24 @@ class EnvConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (YAML-ready) of every value."""
         return _to_plain(self)
+
+
+def check_rover_catchable(config: EnvConfig) -> None:
+    """Raise if the rover can drive as fast as the autopilot flies horizontally: the drone
+    could then never close on a pad driving away from it. The top speed counts the speed
+    jitter and the randomisation's speed offset."""
+    rover = config.rover
+    top_mps = rover.speed_mps + rover.speed_jitter_mps
+    if config.randomization.enabled:
+        top_mps += config.randomization.rover_speed_mps
+    top_mps = min(top_mps, MAX_ROVER_SPEED_MPS)
+    limit_mps = config.autopilot.max_horizontal_speed_mps
+    if top_mps >= limit_mps:
+        raise ValueError(
+            f"the rover can drive at {top_mps:g} m/s (rover.speed_mps + rover.speed_jitter_mps"
+            " + randomization.rover_speed_mps), not below autopilot.max_horizontal_speed_mps "
+            f"= {limit_mps:g} m/s: the drone could never catch it; lower the rover's speed or "
+            "raise autopilot.max_horizontal_speed_mps")
 
 
 def check_distortion(effects: CameraEffectsConfig, camera: CameraConfig) -> None:

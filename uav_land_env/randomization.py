@@ -95,7 +95,7 @@ class RandomizationConfig:
             wheel odometry, rover IMU noise and bias, drone odometry noise and drift, the
             geometric tag model's pixel noise), in ``[0, 1]``.
         rover_speed_mps: offset added to the rover's cruise speed (the result is clipped
-            to ``[0, 8]``), in ``[0, 4]``.
+            to ``[0, 12]``), in ``[0, 4]``.
         rover_trajectory_fraction: trajectory shape (circle radius, figure-8 width, lane
             width and lengths, stop-and-go times, waypoint area; one factor), in
             ``[0, 0.5]``.

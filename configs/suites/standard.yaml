@@ -2,7 +2,9 @@ description: >
   Every scenario of the benchmark, each evaluated on the protocol's seeded episodes
   (seeds 0, 1, 2, ...): the reference system's straight drive, the same drive
   started from any bearing around home, faster and curved rover
-  paths, stop-and-go, fully random drives, and the disturbance and fault scenarios.
+  paths, stop-and-go, fully random drives, the disturbance and fault scenarios, and the
+  envelope: a fast tight circle, the MBZIRC figure-8 speed, a 10 m/s chase and gusts at
+  touchdown.
   `uav-land evaluate --suite standard --episodes 100`.
 scenarios:
   - seed_straight
@@ -19,3 +21,7 @@ scenarios:
   - tag_occlusion
   - link_loss
   - low_battery
+  - circle_fast
+  - figure8_fast
+  - straight_10
+  - gusty_touchdown

@@ -121,7 +121,7 @@ def test_every_kind_starts_at_the_start_pose(kind: str) -> None:
 @settings(max_examples=15, deadline=None)
 @given(
     kind=st.sampled_from(TRAJECTORY_KINDS),
-    speed_mps=st.floats(0.0, 8.0),
+    speed_mps=st.floats(0.0, 12.0),
     max_accel_mps2=st.floats(0.2, 5.0),
     max_yaw_rate_radps=st.floats(0.1, 2.0),
     seed=st.integers(0, 2**16),
@@ -316,7 +316,7 @@ def test_speed_limit_brakes_ahead_of_the_end_at_max_accel() -> None:
     ("changes", "error", "field"),
     [
         ({"speed_mps": -0.1}, ValueError, "speed_mps"),
-        ({"speed_mps": 9.0}, ValueError, "speed_mps"),
+        ({"speed_mps": 12.5}, ValueError, "speed_mps"),
         ({"speed_mps": "fast"}, TypeError, "speed_mps"),
         ({"trajectory": "zigzag"}, ValueError, "trajectory"),
         ({"start_position_m": (1.0, 2.0, 3.0)}, ValueError, "start_position_m"),

@@ -9,7 +9,7 @@ rover's body at the pose this class reports.
 Each episode :meth:`Rover.reset` draws, from the generator it is given and in this order:
 the trajectory kind (for ``"random"``), the start position (uniform in a disc of radius
 ``start_position_jitter_m``), the start heading (uniform within ``start_yaw_jitter_rad``),
-the cruise speed (uniform within ``speed_jitter_mps``, clipped to ``[0, 8]`` m/s) and, for
+the cruise speed (uniform within ``speed_jitter_mps``, clipped to ``[0, 12]`` m/s) and, for
 ``random_waypoints``, the waypoints. Every draw happens whatever the jitters are, so one
 seed gives one episode.
 
@@ -57,7 +57,7 @@ _PATH_MARGIN_M = 1.0  # path beyond the planned drive, so the rover never runs o
 #: vehicle does, in a world the drone chases it across (``task.max_rover_distance_m`` is
 #: 100 m by default). The bounds also keep a reset cheap and exact: the path is sampled
 #: every 5 cm and its periodic shapes are measured a whole loop at a time, so the slowest
-#: braking (0.1 m/s^2 from 8 m/s: 320 m) and the longest loop (a 200 m circle or figure
+#: braking (0.1 m/s^2 from 12 m/s: 720 m) and the longest loop (a 200 m circle or figure
 #: eight, about 1.3 km) keep a 2 min episode's path to a few 10^4 samples, built in tens
 #: of ms; and 1 km from the origin, positions keep 10^-13 m of resolution.
 ROVER_RANGES: dict[str, tuple[float, float]] = {
@@ -97,7 +97,7 @@ class RoverConfig:
         trajectory: one of ``straight``, ``circle``, ``figure8``, ``lane_change``,
             ``stop_and_go``, ``random_waypoints``, or ``random`` (one of those six, drawn
             per episode).
-        speed_mps: cruise speed, in ``[0, 8]``.
+        speed_mps: cruise speed, in ``[0, 12]``, below ``autopilot.max_horizontal_speed_mps``.
         speed_jitter_mps: half-width of the uniform per-episode speed jitter.
         start_position_m: nominal start ``(x, y)``.
         start_position_jitter_m: radius of the disc the start position is drawn in.

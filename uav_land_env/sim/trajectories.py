@@ -56,8 +56,11 @@ PATH_STEP_M = 0.05
 """Arc length between path samples: fine enough that linear interpolation of a 12 m circle
 is off the true arc by under 0.03 mm."""
 
-MAX_ROVER_SPEED_MPS = 8.0
-"""Fastest speed a rover config may ask for (a brisk run for a small ground robot)."""
+MAX_ROVER_SPEED_MPS = 12.0
+"""Fastest speed a rover config may ask for: 43 km/h, the fastest published landings on
+a moving car are at 30-50 km/h. The environment also requires it below the autopilot's
+horizontal limit (``autopilot.max_horizontal_speed_mps``, 12 m/s like PX4's
+``MPC_XY_VEL_MAX``), so that a drone can always close on the pad."""
 
 # A parametric curve maps parameter values t to positions (x, y) in the start frame.
 Curve = Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
