@@ -1,0 +1,48 @@
+"""The files a user reads first: licence, citation, and the README's code that must run."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _pyproject() -> dict:
+    """``version`` and ``license`` of the [project] table (tomllib is Python 3.11+ only)."""
+    text = (ROOT / "pyproject.toml").read_text()
+    version = re.search(r'^version = "([^"]+)"', text, flags=re.M).group(1)
+    licence = re.search(r'^license = \{ text = "([^"]+)" \}', text, flags=re.M).group(1)
+    return {"version": version, "license": {"text": licence}}
+
+
+def _python_blocks(markdown: str) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", markdown, flags=re.S)
+
+
+def test_the_licence_file_is_the_one_pyproject_declares() -> None:
+    assert _pyproject()["license"]["text"] == "MIT"
+    text = (ROOT / "LICENSE").read_text()
+    assert text.startswith("MIT License") and "WITHOUT WARRANTY OF ANY KIND" in text
+
+
+def test_the_citation_file_is_valid_and_matches_the_package() -> None:
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    for key in ("cff-version", "message", "title", "authors", "version", "license"):
+        assert citation.get(key), key
+    assert citation["version"] == _pyproject()["version"]
+    assert citation["license"] == _pyproject()["license"]["text"]
+
+
+def test_the_readme_reference_policy_snippet_runs_as_written() -> None:
+    """The snippet is executed on its own, with no import added: it must carry its own."""
+    blocks = [b for b in _python_blocks((ROOT / "README.md").read_text())
+              if "ReferencePolicy.for_env" in b and "PPO(" not in b]
+    assert blocks, "the README lost its reference-policy snippet"
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102
+    action = namespace["action"]
+    assert namespace["env"].action_space.contains(action)
+    namespace["env"].close()
