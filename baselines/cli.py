@@ -172,8 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_eval.add_argument("--tag-source", default="geometric", choices=["geometric", "render"],
                         help="geometric (analytic, fast; default) or render (camera image + "
                         "OpenCV AprilTag detector)")
-    p_eval.add_argument("--out", default="results/eval",
-                        help="output folder (default: results/eval); checked before the "
+    p_eval.add_argument("--out", default="runs/eval",
+                        help="output folder (default: runs/eval); checked before the "
                         "first episode")
     p_eval.add_argument("--name", type=file_stem, default="evaluation",
                         help="file name stem of the outputs, without a folder (default: "

@@ -23,6 +23,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from baselines.evaluate import headline_rate
+
 CELL_FORMAT = "success % [Wilson 95 %] / median touchdown error (cm)"
 _REQUIRED = {"policy": str, "scenario": str, "episodes": int, "success_rate": (int, float),
              "success_rate_wilson95": list, "touchdown_error_median_m": (int, float, type(None))}
@@ -72,14 +74,14 @@ def read_summaries(path: str | Path) -> list[dict[str, Any]]:
 
 
 def format_cell(summary: dict[str, Any] | None) -> str:
-    """``"97 [92, 99] / 2.3"``: success %, its Wilson 95 % interval, median error in cm."""
+    """``"97 [92, 99] / 2.3"``: success %, its Wilson 95 % interval, median error in cm
+    (``"safe 100 [96, 100] / -"``, the safe-end rate, on an abort scenario)."""
     if summary is None:
         return "-"
-    low, high = summary["success_rate_wilson95"]
+    prefix, rate, (low, high) = headline_rate(summary)
     error = summary["touchdown_error_median_m"]
     error_text = "-" if error is None else f"{100 * error:.1f}"
-    return (f"{100 * summary['success_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}] / "
-            f"{error_text}")
+    return f"{prefix}{100 * rate:.0f} [{100 * low:.0f}, {100 * high:.0f}] / {error_text}"
 
 
 def collect(paths: Sequence[str | Path]) -> tuple[list[str], list[str], dict]:
@@ -115,7 +117,8 @@ def _markdown(policies, scenarios, cells, sources) -> str:
                 else f"episodes per cell: {', '.join(map(str, counts))}")
     return ("# Comparison\n\n" + "\n".join(lines) + "\n\n"
             f"Cells: {CELL_FORMAT}; {episodes}; `-`: not evaluated (or no landing, for the "
-            "error).\n\nSources: " + ", ".join(f"`{p}`" for p in sources) + "\n")
+            "error); `safe`: the safe-end rate (landed or aborted) of a scenario whose right "
+            "end is an abort.\n\nSources: " + ", ".join(f"`{p}`" for p in sources) + "\n")
 
 
 def _bar_chart(policies, scenarios, cells, png_path: Path) -> None:
@@ -132,8 +135,8 @@ def _bar_chart(policies, scenarios, cells, png_path: Path) -> None:
     for i, policy in enumerate(policies):
         present = [j for j, s in enumerate(scenarios) if (policy, s) in cells]
         summaries = [cells[(policy, scenarios[j])] for j in present]
-        rates = np.array([100 * s["success_rate"] for s in summaries])
-        bounds = np.array([s["success_rate_wilson95"] for s in summaries]).reshape(-1, 2) * 100
+        rates = np.array([100 * headline_rate(s)[1] for s in summaries])
+        bounds = np.array([headline_rate(s)[2] for s in summaries]).reshape(-1, 2) * 100
         # Clipped at 0: the rounded interval can sit a hair inside the rate (1.0 - 1e-16).
         yerr = (np.clip(np.vstack([rates - bounds[:, 0], bounds[:, 1] - rates]), 0, None)
                 if present else None)
@@ -176,8 +179,8 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
     parser.add_argument("files", nargs="+", metavar="FILE",
                         help="evaluation JSON files written by uav-land evaluate "
                         "(DIR/evaluation.json)")
-    parser.add_argument("--out", default="results/compare",
-                        help="output folder (default: results/compare)")
+    parser.add_argument("--out", default="runs/compare",
+                        help="output folder (default: runs/compare)")
     parser.add_argument("--name", default="comparison",
                         help="file name stem of the outputs (default: comparison)")
     return parser

@@ -41,6 +41,18 @@ from baselines.arguments import check_file_stem
 
 POLICY_CHOICES = "reference | random | ppo:PATH"
 SAFE_OUTCOMES = ("landed", "aborted")
+#: Scenarios whose right end is an abort (the battery cannot last the mission): tables show
+#: their safe-end rate (landed or aborted), marked ``safe``, where others show landings.
+ABORT_SCENARIOS = frozenset({"low_battery"})
+
+
+def headline_rate(summary: dict[str, Any]) -> tuple[str, float, list[float]]:
+    """``(prefix, rate, [low, high])`` a table shows for a summary: the safe-end rate with
+    the prefix ``"safe "`` on an abort scenario, the success rate with no prefix otherwise.
+    Summaries written before the safe-end rate existed fall back to the success rate."""
+    if summary.get("scenario") in ABORT_SCENARIOS and "safe_end_rate" in summary:
+        return "safe ", summary["safe_end_rate"], summary["safe_end_rate_wilson95"]
+    return "", summary["success_rate"], summary["success_rate_wilson95"]
 Z_95 = 1.959963984540054
 
 
@@ -227,12 +239,12 @@ def summary_table(summaries: Sequence[dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
-        low, high = s["success_rate_wilson95"]
+        prefix, rate, (low, high) = headline_rate(s)
         failures = ", ".join(f"{k} {v}" for k, v in sorted(s["outcomes"].items())
                              if k not in SAFE_OUTCOMES) or "-"
         lines.append(
             f"| {s['policy']} | {s['scenario']} | {s['episodes']} | "
-            f"{100 * s['success_rate']:.0f} [{100 * low:.0f}, {100 * high:.0f}] | "
+            f"{prefix}{100 * rate:.0f} [{100 * low:.0f}, {100 * high:.0f}] | "
             f"{_fmt(s['touchdown_error_median_m'], 100)} / "
             f"{_fmt(s['touchdown_error_p95_m'], 100)} | {_fmt(s['time_to_land_median_s'])} | "
             f"{100 * s['tag_in_view_fraction_mean']:.0f} % | {s['outcomes'].get('aborted', 0)} "

@@ -55,6 +55,7 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.action_fit import fit_action_mean
+from baselines.evaluate import ABORT_SCENARIOS
 from baselines.imitation_config import ImitationConfig, MixtureComponent, load_imitation_config
 from baselines.normalization import save_statistics
 from uav_land_env import ENV_ID
@@ -76,7 +77,7 @@ SAFE_END_LOW_BATTERY = {"landed", "aborted"}
 
 def _safe(scenario: str, outcome: str) -> bool:
     """Success as the benchmark counts it: in ``low_battery`` an abort is right too."""
-    return outcome in (SAFE_END_LOW_BATTERY if scenario == "low_battery" else SAFE_END)
+    return outcome in (SAFE_END_LOW_BATTERY if scenario in ABORT_SCENARIOS else SAFE_END)
 
 
 class Student:

@@ -316,8 +316,8 @@ def add_plots_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="reference",
                         help="reference (default; with its telemetry: EKF, funnel, phases), "
                         "random or ppo:PATH of an agent trained on sensors observations")
-    parser.add_argument("--out", default="results/plots",
-                        help="output folder (default: results/plots)")
+    parser.add_argument("--out", default="runs/plots",
+                        help="output folder (default: runs/plots)")
 
 
 def _checked_outputs(out_dir: Path, records: bool) -> Path:

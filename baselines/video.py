@@ -311,7 +311,7 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``uav-land video``."""
     add_episode_arguments(parser, tag_source="render")
     parser.add_argument("--out", default=None,
-                        help="the .mp4 to write (default: results/videos/SCENARIO_seedN.mp4)")
+                        help="the .mp4 to write (default: runs/videos/SCENARIO_seedN.mp4)")
     parser.add_argument("--fps", type=int, default=20,
                         help="frames per simulated second (default: 20, one per step)")
     parser.add_argument("--chase-every", type=int, default=1,
@@ -325,7 +325,7 @@ def run_video(args: argparse.Namespace) -> int:
     """``uav-land video``: 0 on success, 2 (with a message) on bad input, 1 if MP4 fails."""
     scenario, seed = episode_arguments(args)
     out = (Path(args.out) if args.out is not None
-           else Path("results/videos") / f"{Path(str(scenario)).stem}_seed{seed}.mp4")
+           else Path("runs/videos") / f"{Path(str(scenario)).stem}_seed{seed}.mp4")
     try:
         summary = write_episode_video(scenario, seed, out, args.tag_source, args.fps,
                                       args.max_steps, args.chase_every, args.height)

@@ -69,3 +69,26 @@ def test_bad_cli_input_exits_2_with_a_message(argv):
                             capture_output=True, text=True)
     assert result.returncode == 2
     assert "error" in result.stderr
+
+
+def test_every_cli_command_writes_under_runs_by_default():
+    """The tracked results/ are the benchmarks' to write: a CLI run with no --out must not
+    overwrite them."""
+    import argparse
+
+    from baselines.cli import build_parser
+    from baselines.video import run_video  # noqa: F401  (the video default is computed)
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    defaults = {}
+    for name, command in sub.choices.items():
+        for action in command._actions:
+            if "--out" in action.option_strings:
+                defaults[name] = action.default
+    assert {"evaluate", "compare", "plots", "video", "train", "imitate"} <= set(defaults)
+    for name, default in defaults.items():
+        assert default is None or str(default).startswith("runs/"), (name, default)
+    video_help = next(a.help for a in sub.choices["video"]._actions
+                      if "--out" in a.option_strings)
+    assert "runs/videos/" in video_help

@@ -325,6 +325,24 @@ def test_compare_table_cells_and_chart(evaluation_files, tmp_path):
     assert format_cell(None) == "-"
 
 
+def test_an_abort_scenario_shows_its_safe_end_rate(tmp_path):
+    """A perfect abort record must not read "0 [0, 4]": low_battery's right end is an abort."""
+    from baselines.evaluate import summarize, summary_table
+
+    records = records_for("reference", "low_battery", ["aborted"] * 3 + ["crashed"],
+                          [None] * 4)
+    summary = summarize(records)
+    low, high = wilson_interval(3, 4)
+    expected = f"safe 75 [{100 * low:.0f}, {100 * high:.0f}]"
+    assert format_cell(summary) == f"{expected} / -"
+    assert f"| 4 | {expected} |" in summary_table([summary])
+    # Every other scenario keeps its landing rate.
+    other = summarize(records_for("reference", "seed_straight", ["aborted"] * 4, [None] * 4))
+    assert format_cell(other).startswith("0 [")
+    path = write_evaluation(records, [summary], tmp_path / "e")["json"]
+    assert f"| reference | {expected} / - |" in compare([path], tmp_path / "c")["md"].read_text()
+
+
 def test_compare_chart_with_rounded_intervals(tmp_path):
     # 0/10 and 9/10: the float interval ends sit 1e-17 beyond the rate (negative error bars).
     groups = [records_for("random", "seed_straight", ["crashed"] * 10, [None] * 10),
