@@ -156,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
         "failure categories.",
     )
     p_eval.add_argument("--policy", default="reference",
-                        help="reference (the MPC pipeline, default), random, or ppo:PATH. "
+                        help="reference (the MPC pipeline, default), reference:pad_motion "
+                        "(with its opt-in pad-motion model), random, or ppo:PATH. "
                         f"Warning: {PPO_TRUST_NOTE}")
     where = p_eval.add_mutually_exclusive_group()
     where.add_argument("--scenario", action="append",

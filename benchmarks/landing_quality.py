@@ -56,6 +56,10 @@ def main() -> None:
     parser.add_argument("--scenarios", default=",".join(SCENARIOS),
                         help="comma-separated scenario names")
     parser.add_argument("--tag-source", default="geometric", choices=["geometric", "render"])
+    parser.add_argument("--policy", default="reference",
+                        choices=["reference", "reference:pad_motion"],
+                        help="the default reference policy, or with its opt-in pad-motion "
+                        "model (default: reference)")
     parser.add_argument("--name", default=None,
                         help="output file stem (default: landing_quality, or "
                         "landing_quality_render for the rendered detector)")
@@ -65,7 +69,7 @@ def main() -> None:
     start = time.perf_counter()
     records, summaries = [], []
     for scenario in args.scenarios.split(","):
-        scenario_records = evaluate("reference", scenario, args.episodes,
+        scenario_records = evaluate(args.policy, scenario, args.episodes,
                                     tag_source=args.tag_source)
         summary = summarize(scenario_records)
         summary["goals_met"] = goals_met(summary)
@@ -74,9 +78,11 @@ def main() -> None:
         print(summary_table([summary]).splitlines()[-1], flush=True)
     elapsed = time.perf_counter() - start
     command = (f"python benchmarks/landing_quality.py --episodes {args.episodes} "
-               f"--tag-source {args.tag_source}")
-    name = args.name or ("landing_quality" if args.tag_source == "geometric"
-                         else f"landing_quality_{args.tag_source}")
+               f"--tag-source {args.tag_source}"
+               + (f" --policy {args.policy}" if args.policy != "reference" else ""))
+    stem = "landing_quality" + ("_pad_motion" if args.policy != "reference" else "")
+    name = args.name or (stem if args.tag_source == "geometric"
+                         else f"{stem}_{args.tag_source}")
     paths = write_evaluation(records, summaries, RESULTS_DIR, name, command)
     goals = [
         f"- {s['scenario']}: " + ", ".join(f"{k} {'met' if v else 'NOT met'}"

@@ -134,6 +134,12 @@ class ReferencePolicyConfig:
     # The touchdown gate also on the relative velocity (from the vision fixes), and the
     # abort of a committed touchdown that drifts; False: the position gate alone.
     touchdown_velocity_gate: bool = False
+    # With mpc.velocity_lag_s > 0: the lag model only while the rover turns at least this
+    # fast (IMU yaw rate), the lag-free MPC otherwise. The lag's lead is what holds a fast
+    # turn's offset at zero, but on straight drives (10 m/s) and the figure-8's
+    # straight stretches the lag model made touchdown errors worse (6 -> 19 cm, 3 -> 6 cm
+    # over 10 seeds each); 0 uses the lag model everywhere.
+    lag_model_min_turn_rate_radps: float = 0.0
     relative_velocity: RelativeVelocityConfig = field(default_factory=RelativeVelocityConfig)
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
@@ -145,13 +151,18 @@ class ReferencePolicyConfig:
         default cannot). Off by default for now: the shipped learned agents were trained
         from the default policy, and switching it changes the reference figures."""
         base = cls(predict_pad_turn=True, touchdown_velocity_gate=True,
-                   mpc=MpcConfig(velocity_lag_s=IDENTIFIED_VELOCITY_LAG_S))
+                   mpc=MpcConfig(velocity_lag_s=IDENTIFIED_VELOCITY_LAG_S),
+                   lag_model_min_turn_rate_radps=0.25)
         return replace(base, **changes)
 
     def __post_init__(self) -> None:
         for name in ("predict_pad_turn", "touchdown_velocity_gate"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        rate = self.lag_model_min_turn_rate_radps
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0.0 <= rate < 10.0:
+            raise ValueError("lag_model_min_turn_rate_radps must be a number in [0, 10) rad/s, "
+                             f"got {rate!r}")
 
 
 class ReferencePilot:
@@ -168,6 +179,10 @@ class ReferencePilot:
             )
         self.guidance = guidance
         self.mpc = FovMpc(config.mpc)
+        # The lag-free MPC for straight stretches, when the lag model is gated on turning.
+        self.straight_mpc = (FovMpc(replace(config.mpc, velocity_lag_s=0.0))
+                             if config.mpc.velocity_lag_s > 0.0
+                             and config.lag_model_min_turn_rate_radps > 0.0 else None)
         self.reset()
 
     def reset(self) -> None:
@@ -183,8 +198,12 @@ class ReferencePilot:
         self.relative_m: np.ndarray | None = None  # drone minus landing point, last known
         self.dead_reckoned_xy_m = np.zeros(2)  # integral of the drone's velocity estimate
         self.pad_yaw_rad: float | None = None  # pad heading from vision, turned by the IMU
-        self.fallbacks_at_reset = self.mpc.fallback_count
+        self.fallbacks_at_reset = self._mpc_fallbacks()
         self.telemetry: dict[str, Any] = {}
+
+    def _mpc_fallbacks(self) -> int:
+        straight = 0 if self.straight_mpc is None else self.straight_mpc.fallback_count
+        return self.mpc.fallback_count + straight
 
     def _tag_margin_m(self, footprint_half_m: float) -> float:
         """Half the printed size of the largest tag that fits half the footprint.
@@ -338,7 +357,11 @@ class ReferencePilot:
             # The pad turns with the rover: the IMU yaw rate (0 when stale) lets the MPC
             # predict the curve, and the drone's velocity seeds its autopilot-lag model.
             turn_rate = rover_yaw_rate if self.config.predict_pad_turn else 0.0
-            mpc_solution = self.mpc.solve(x0, tag_velocity, self.last_command_mps, bound,
+            mpc = self.mpc
+            if (self.straight_mpc is not None
+                    and abs(rover_yaw_rate) < self.config.lag_model_min_turn_rate_radps):
+                mpc = self.straight_mpc
+            mpc_solution = mpc.solve(x0, tag_velocity, self.last_command_mps, bound,
                                           drone_velocity_mps=drone_velocity[:2],
                                           target_yaw_rate_radps=turn_rate)
             # Cap the correction about the feed-forward, the command that holds the offset
@@ -390,7 +413,7 @@ class ReferencePilot:
                                          else mpc_solution.predicted_relative_positions_m),
             "mpc_status": None if mpc_solution is None else mpc_solution.status,
             "mpc_solve_time_s": None if mpc_solution is None else mpc_solution.solve_time_s,
-            "mpc_fallbacks": self.mpc.fallback_count - self.fallbacks_at_reset,
+            "mpc_fallbacks": self._mpc_fallbacks() - self.fallbacks_at_reset,
             "action": action.copy(),
             "compute_time_s": time.perf_counter() - start,
         }

@@ -40,6 +40,22 @@ def test_reference_and_random_share_the_protocol():
     assert summary["success_rate_wilson95"] == pytest.approx(list(wilson_interval(2, 2)))
 
 
+def test_the_pad_motion_reference_is_a_policy_name():
+    import gymnasium as gym
+
+    from baselines.evaluate import make_policy
+
+    env = gym.make("MovingPadLanding-v0", scenario="seed_straight")
+    try:
+        policy = make_policy("reference:pad_motion", env)
+        assert policy.config.predict_pad_turn and policy.config.touchdown_velocity_gate
+        assert not make_policy("reference", env).config.predict_pad_turn
+        with pytest.raises(ValueError, match="reference:pad_motion"):
+            make_policy("reference:fast", env)
+    finally:
+        env.close()
+
+
 def test_cli_evaluate_writes_well_formed_files(tmp_path, capsys):
     code = main(["evaluate", "--episodes", "2", "--policy", "random", "--out", str(tmp_path)])
     assert code == 0

@@ -13,7 +13,13 @@ import numpy as np
 import pytest
 
 import uav_land_env  # noqa: F401  (registers MovingPadLanding-v0)
-from controllers.reference_policy import Calibration, ReferencePolicy, ReferencePolicyConfig
+from controllers.mpc import IDENTIFIED_VELOCITY_LAG_S
+from controllers.reference_policy import (
+    Calibration,
+    ReferencePilot,
+    ReferencePolicy,
+    ReferencePolicyConfig,
+)
 from uav_land_env.observations import OBSERVATION_LAYOUTS
 
 ENV_ID = "MovingPadLanding-v0"
@@ -305,40 +311,73 @@ def test_policy_reads_only_sensor_keys_and_holds_no_env(env: gym.Env) -> None:
     assert held == []
 
 
-def test_mpc_predicts_the_turn_and_the_lag_from_the_observation(env: gym.Env) -> None:
+def test_mpc_predicts_the_turn_and_the_lag_from_the_observation() -> None:
     # The MPC is given the rover's IMU yaw rate and the drone's velocity, and the
     # correction cap is centred on its feed-forward (which leads the pad on a curve).
+    env = gym.make(ENV_ID, scenario="circle_fast")
     policy = ReferencePolicy.for_env(env, ReferencePolicyConfig.with_pad_motion_model())
     obs, _ = env.reset(seed=0)
     policy.predict(obs, episode_start=True)
     pilot = policy.pilots[0]
-    calls: list[tuple[dict[str, Any], Any]] = []
-    solve = pilot.mpc.solve
+    calls: list[tuple[dict[str, Any], Any, str]] = []
 
-    def recording_solve(*args: Any, **kwargs: Any) -> Any:
-        solution = solve(*args, **kwargs)
-        calls.append((kwargs, solution))
-        return solution
+    def recording(mpc: Any, which: str) -> Any:
+        solve = mpc.solve
 
-    pilot.mpc.solve = recording_solve  # type: ignore[method-assign]
+        def recording_solve(*args: Any, **kwargs: Any) -> Any:
+            solution = solve(*args, **kwargs)
+            calls.append((kwargs, solution, which))
+            return solution
+        return recording_solve
+
+    # The lag model runs only while the rover turns; the lag-free twin otherwise.
+    assert pilot.straight_mpc is not None and pilot.straight_mpc.config.velocity_lag_s == 0.0
+    assert pilot.mpc.config.velocity_lag_s == IDENTIFIED_VELOCITY_LAG_S
+    pilot.mpc.solve = recording(pilot.mpc, "lag")  # type: ignore[method-assign]
+    pilot.straight_mpc.solve = recording(pilot.straight_mpc, "straight")  # type: ignore
+    threshold = pilot.config.lag_model_min_turn_rate_radps
     checked = 0
-    for _ in range(200):
+    for _ in range(400):
         obs, *_ = env.step(policy.predict(obs)[0])
         before = len(calls)
         action, _ = policy.predict(obs)
         if len(calls) == before:
             continue
-        kwargs, solution = calls[-1]
+        kwargs, solution, which = calls[-1]
         fresh = obs["rover_imu_age_s"][0] <= pilot.config.mission.vision_timeout_s
         expected_rate = float(obs["rover_imu_yaw_rate_radps"][0]) if fresh else 0.0
         assert kwargs["target_yaw_rate_radps"] == expected_rate
+        assert which == ("lag" if abs(expected_rate) >= threshold else "straight")
         np.testing.assert_array_equal(kwargs["drone_velocity_mps"], obs["drone_velocity_mps"][:2])
         height = pilot.telemetry["height_above_pad_m"]
         cap = pilot.guidance.correction_speed_base_mps + pilot.guidance.correction_speed_per_m * (
             max(height, 0.0))
         assert np.hypot(*(action[:2] - solution.feedforward_mps)) <= cap + 1e-5
         checked += 1
+    env.close()
     assert checked > 20
+    assert "lag" in {which for *_, which in calls}
+
+
+def test_the_lag_model_is_left_out_on_a_straight_drive(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env, ReferencePolicyConfig.with_pad_motion_model())
+    obs, _ = env.reset(seed=0)
+    policy.predict(obs, episode_start=True)
+    pilot = policy.pilots[0]
+    used: list[str] = []
+    for mpc, which in ((pilot.mpc, "lag"), (pilot.straight_mpc, "straight")):
+        def recording_solve(*args: Any, _solve=mpc.solve, _which=which, **kwargs: Any) -> Any:
+            used.append(_which)
+            return _solve(*args, **kwargs)
+        mpc.solve = recording_solve  # type: ignore[method-assign]
+    for _ in range(300):
+        obs, *_ = env.step(policy.predict(obs)[0])
+    assert used and set(used) == {"straight"}
+    with pytest.raises(ValueError, match="lag_model_min_turn_rate_radps"):
+        ReferencePolicyConfig(lag_model_min_turn_rate_radps=-1.0)
+    # Gate at 0: one MPC, the lag model everywhere.
+    assert ReferencePilot(pilot.calibration, ReferencePolicyConfig.with_pad_motion_model(
+        lag_model_min_turn_rate_radps=0.0)).straight_mpc is None
 
 
 def test_the_default_gives_the_mpc_a_straight_line(env: gym.Env) -> None:
