@@ -240,11 +240,12 @@ def test_random_waypoints_turn_within_the_yaw_rate_limit_without_slowing() -> No
     assert offset_m.max() < config.waypoint_area_m
 
 
-def test_rover_brakes_to_a_stop_at_the_end_of_its_path() -> None:
+def test_a_path_outlived_stays_within_limits() -> None:
+    # A path built for 5 s, driven for 12 s: continued, never braked to a stop at its end.
     config = RoverConfig(trajectory="circle", speed_mps=3.0)
     run = simulate(config, seed=9, sim_s=12.0, duration_s=5.0)
     assert_within_limits(run, config)
-    assert run.speed_mps[-1] == 0.0
+    assert run.speed_mps[-1] == pytest.approx(3.0)
     assert np.all(np.diff(run.distance_m) >= 0.0)
 
 
@@ -430,3 +431,22 @@ def test_start_distance_range_is_checked() -> None:
         RoverConfig(start_distance_range_m=(5.0, 3.0))
     with pytest.raises(ValueError, match=r"start_distance_range_m\[1\]"):
         RoverConfig(start_distance_range_m=(5.0, 3000.0))
+
+
+@pytest.mark.parametrize("kind", ["straight", "circle", "figure8", "lane_change",
+                                  "random_waypoints"])
+def test_an_episode_longer_than_planned_keeps_driving(kind: str) -> None:
+    """A path built for 4 s is continued, not braked at: the rover cruises on for 40 s,
+    smoothly, and its first seconds are those of a rover whose path was built long."""
+    config = RoverConfig(trajectory=kind, speed_mps=2.0)
+    short = simulate(config, seed=3, sim_s=40.0, duration_s=4.0)
+    long = simulate(config, seed=3, sim_s=40.0, duration_s=60.0)
+    moving = cruising(short, config)
+    if kind == "straight":  # no curve limit: cruise speed throughout
+        assert np.allclose(short.speed_mps[moving], config.speed_mps)
+    assert short.speed_mps[-1] > 0.5 * config.speed_mps
+    assert short.distance_m[-1] > 0.8 * config.speed_mps * 40.0
+    steps = np.hypot(*np.diff(short.xy_m, axis=0).T)
+    assert steps.max() <= config.speed_mps * DT_S * 1.001
+    # The same episode as with a long path, up to the periodic shapes' resampling.
+    np.testing.assert_allclose(short.xy_m, long.xy_m, atol=1e-6)

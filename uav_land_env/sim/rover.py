@@ -17,8 +17,10 @@ The rover starts at rest and accelerates to its cruise speed. ``stop_and_go`` cr
 ``stop_and_go_drive_s`` (counted from the moment it starts moving, its acceleration
 included), brakes at ``max_accel_mps2`` to a standstill, waits ``stop_and_go_stop_s`` and
 starts again. Every other kind keeps its cruise speed except where a curve (yaw-rate
-limit) or the end of the path (built long enough for ``duration_s`` at cruise speed, where
-the rover brakes to a stop) asks for less.
+limit) asks for less. The path is built long enough for ``duration_s`` at cruise speed;
+an episode that lasts longer (a raised or removed time limit) gets the path continued,
+twice as long each time, before the rover would reach its braking zone, so episodes of
+any length drive on.
 
 Faults (``sim/faults.py``) act through two attributes the environment sets each control
 step: ``stop_deceleration_mps2`` (brake to a standstill while set) and
@@ -27,6 +29,7 @@ step: ``stop_deceleration_mps2`` (brake to a standstill while set) and
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -52,6 +55,9 @@ TRAJECTORY_CHOICES = (*TRAJECTORY_KINDS, "random")
 """Values accepted by ``RoverConfig.trajectory``: the concrete kinds, or one drawn per episode."""
 
 _PATH_MARGIN_M = 1.0  # path beyond the planned drive, so the rover never runs off it early
+#: Seconds of cruising left before the path's braking zone at which the path is extended,
+#: so that an episode longer than the one it was built for never sees the rover park.
+_EXTEND_LOOKAHEAD_S = 2.0
 
 #: ``(low, high)`` of every number of :class:`RoverConfig`, inclusive: what a real ground
 #: vehicle does, in a world the drone chases it across (``task.max_rover_distance_m`` is
@@ -185,6 +191,9 @@ class Rover:
     def __init__(self) -> None:
         self._config: RoverConfig | None = None
         self._path: Path | None = None
+        self._path_replay: tuple | None = None  # kind, start, yaw, generator copy
+        self._extend_at_m = math.inf
+        self._braking_m = 0.0
         self._speed_limit: SpeedLimit | None = None
         self._kind = ""
         self._cruise_speed_mps = 0.0
@@ -212,8 +221,8 @@ class Rover:
         Args:
             config: the rover configuration.
             rng: the episode's generator (pass the env's ``np_random``).
-            duration_s: how long the episode may last; the path is built long enough to
-                cruise that long, after which the rover brakes to a stop at its end.
+            duration_s: how long the episode is expected to last; the path is built long
+                enough to cruise that long, and continued if the episode lasts longer.
         """
         if not isinstance(config, RoverConfig):
             raise TypeError(f"config must be a RoverConfig, got {type(config).__name__}")
@@ -241,10 +250,16 @@ class Rover:
 
         braking_m = cruise**2 / (2.0 * config.max_accel_mps2)
         length_m = cruise * duration_s + braking_m + _PATH_MARGIN_M
+        # A copy of the generator as make_path meets it: rebuilding a longer path from it
+        # draws the same waypoints in the same order, so the longer path starts as this
+        # one does, and the episode's own generator is not touched again.
+        self._path_replay = (kind, (start_x, start_y), start_yaw, copy.deepcopy(rng))
+        self._extend_at_m = length_m - braking_m - _PATH_MARGIN_M - _EXTEND_LOOKAHEAD_S * cruise
         path = make_path(kind, config, (start_x, start_y), start_yaw, length_m, rng)
         self._speed_limit = make_speed_limit(
             path, MAX_ROVER_SPEED_MPS, config.max_yaw_rate_radps, config.max_accel_mps2
         )
+        self._braking_m = braking_m
         self._path = path
         self._config = config
         self._kind = kind
@@ -264,6 +279,8 @@ class Rover:
         if not dt_s > 0.0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
         speed = self._speed_mps
+        if self._distance_m > self._extend_at_m:
+            self._extend_path()
         target = self._stop_and_go_target(dt_s) if self._stop_and_go else self._cruise_speed_mps
         # The limit one step ahead, so that braking into a curve or the path's end starts
         # in time instead of overshooting the limit by a step.
@@ -288,6 +305,27 @@ class Rover:
         if self._path_turn is not None or self.turn_rate_radps != 0.0:
             pose = self._turned(pose, self.turn_rate_radps * dt_s)
         self._pose = pose
+
+    def _extend_path(self) -> None:
+        """Rebuild the path twice as long, from the generator state the first build met.
+
+        The episode outlasted the duration the path was built for (a raised or removed
+        time limit): without this the rover would brake to a stop at the path's end. The
+        new path is the old one continued (the same shape and waypoints; periodic shapes
+        are resampled, which moves a point by ~1e-12 m), and the speed limit is rebuilt
+        for its new end.
+        """
+        kind, start_xy, start_yaw, replay = self._path_replay
+        config = self._config
+        length_m = 2.0 * self._path.length_m
+        path = make_path(kind, config, start_xy, start_yaw, length_m,
+                         copy.deepcopy(replay))
+        self._speed_limit = make_speed_limit(
+            path, MAX_ROVER_SPEED_MPS, config.max_yaw_rate_radps, config.max_accel_mps2
+        )
+        self._path = path
+        self._extend_at_m = (path.length_m - self._braking_m - _PATH_MARGIN_M
+                             - _EXTEND_LOOKAHEAD_S * self._cruise_speed_mps)
 
     def _turned(
         self, pose: tuple[float, float, float, float], turn_rad: float
