@@ -102,3 +102,9 @@ def check_output_file(file: str | Path, what: str) -> Path:
     if path.exists() and not os.access(path, os.W_OK):
         raise ValueError(f"{what} {str(path)!r} is not writable")
     return path
+
+
+#: What ``--policy ppo:PATH`` loads runs code: say so wherever it is offered.
+PPO_TRUST_NOTE = ("a model folder is code: model.zip holds Python pickles (so does the "
+                  "vecnormalize.pkl of a model saved without vecnormalize.npz), and loading "
+                  "them can run any command; load only models you trust")

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from baselines.arguments import (
+    PPO_TRUST_NOTE,
     check_output_file,
     check_output_folder,
     episode_count,
@@ -33,10 +34,6 @@ from baselines.arguments import (
     positive_int,
 )
 
-#: What ``--policy ppo:PATH`` loads runs code: say so wherever it is offered.
-PPO_TRUST_NOTE = ("a model folder is code: model.zip holds Python pickles (so does the "
-                  "vecnormalize.pkl of a model saved without vecnormalize.npz), and loading "
-                  "them can run any command; load only models you trust")
 
 
 def _evaluation_outputs(out: str, name: str) -> Path:

@@ -1,4 +1,4 @@
-"""One episode of the reference policy as an MP4: onboard camera beside the chase view.
+"""One episode of a policy as an MP4: onboard camera beside the chase view.
 
 Each frame holds, side by side at ``height_px`` (480 by default):
 
@@ -32,8 +32,9 @@ from typing import Any
 import cv2
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
-from baselines.arguments import check_output_file
+from baselines.arguments import PPO_TRUST_NOTE, check_output_file
 from baselines.episode_log import (
     EpisodeLog,
     add_episode_arguments,
@@ -199,8 +200,10 @@ def write_episode_video(
     height_px: int = 480,
     end_hold_s: float = 1.0,
     policy: str = "reference",
+    progress: bool = False,
 ) -> VideoSummary:
-    """:func:`record_video` with everything it made: frame count, size, the episode log."""
+    """:func:`record_video` with everything it made: frame count, size, the episode log.
+    ``progress`` shows a bar of the steps flown."""
     out_path = Path(out_path)
     if out_path.suffix.lower() != ".mp4":
         raise ValueError(f"video path {str(out_path)!r} must end in .mp4")
@@ -245,9 +248,15 @@ def write_episode_video(
                 writer.write(frame)
             frames += count
 
+        limit = max_steps or env.spec.max_episode_steps or None
+        bar = tqdm(total=limit, desc=f"video {Path(str(scenario)).stem} seed {seed}",
+                   unit="step", disable=not progress, leave=False, dynamic_ncols=True)
+
         def on_row(obs: dict[str, np.ndarray], row: dict[str, Any] | None) -> None:
             # Frame j shows simulated time j / fps: write the frames due by now.
             due = math.floor(sim.time_s * fps + 1e-6) + 1 - frames
+            if row is not None:
+                bar.update(1)
             if row is None:
                 final["obs"] = obs
                 final["due"] = max(due, 0)
@@ -256,7 +265,10 @@ def write_episode_video(
             if due > 0:
                 write(composer.compose(obs, _overlay_lines(sim, obs, row, leg_length_m)), due)
 
-        log = run_logged_episode(env, scenario, seed, policy, max_steps, on_row)
+        try:
+            log = run_logged_episode(env, scenario, seed, policy, max_steps, on_row)
+        finally:
+            bar.close()
         hold = round(end_hold_s * fps)
         if final["due"] + hold > 0:
             lines = _overlay_lines(sim, final["obs"], final.get("row"), leg_length_m)
@@ -278,8 +290,9 @@ def record_video(
     chase_every: int = 1,
     height_px: int = 480,
     end_hold_s: float = 1.0,
+    policy: str = "reference",
 ) -> Path:
-    """Fly one seeded episode with the reference policy and write it to ``out_path`` (.mp4).
+    """Fly one seeded episode of ``policy`` and write it to ``out_path`` (.mp4).
 
     Args:
         scenario: scenario name or YAML path.
@@ -293,6 +306,9 @@ def record_video(
             render is ~40 ms).
         height_px: frame height; each panel is scaled to it (480: a 1280x480 frame).
         end_hold_s: how long the last frame, with the outcome, is held.
+        policy: ``reference`` (default; the overlay shows its phase and estimates),
+            ``reference:pad_motion``, ``random`` or ``ppo:PATH`` of an agent that reads the
+            ``sensors`` observation (the video's camera env carries it).
 
     Returns:
         ``out_path``. Frames: one per ``1 / fps`` s of the episode, the final observation,
@@ -303,7 +319,7 @@ def record_video(
             MP4 (``mp4v``) here.
     """
     return write_episode_video(scenario, seed, out_path, tag_source, fps, max_steps,
-                               chase_every, height_px, end_hold_s).path
+                               chase_every, height_px, end_hold_s, policy).path
 
 
 # ---------------------------------------------------------------------- command line
@@ -319,6 +335,11 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
                         "faster)")
     parser.add_argument("--height", type=int, default=480,
                         help="frame height in pixels (default: 480)")
+    parser.add_argument("--policy", default="reference",
+                        help="reference (default), reference:pad_motion, random, or ppo:PATH "
+                        f"of an agent on sensors observations. Warning: {PPO_TRUST_NOTE}")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bar")
 
 
 def run_video(args: argparse.Namespace) -> int:
@@ -328,7 +349,8 @@ def run_video(args: argparse.Namespace) -> int:
            else Path("runs/videos") / f"{Path(str(scenario)).stem}_seed{seed}.mp4")
     try:
         summary = write_episode_video(scenario, seed, out, args.tag_source, args.fps,
-                                      args.max_steps, args.chase_every, args.height)
+                                      args.max_steps, args.chase_every, args.height,
+                                      policy=args.policy, progress=not args.no_progress)
     except (ValueError, TypeError) as error:
         print(f"uav-land video: error: {error}", file=sys.stderr)
         return 2

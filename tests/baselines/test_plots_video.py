@@ -244,3 +244,23 @@ def test_run_video_bad_input_exits_2(argv: list[str], message: str, tmp_path: Pa
     assert run_video(parse(add_video_arguments, argv)) == 2
     error = capsys.readouterr().err
     assert error.startswith("uav-land video: error:") and message in error
+
+
+def test_video_of_a_ppo_agent_with_a_progress_bar(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture) -> None:
+    pytest.importorskip("stable_baselines3")
+    model = Path(__file__).resolve().parents[2] / "results" / "models" / "ppo_sensors"
+    out = tmp_path / "ppo.mp4"
+    args = parse(add_video_arguments, ["--policy", f"ppo:{model}", "--max-steps", "6",
+                                       "--tag-source", "geometric", "--chase-every", "6",
+                                       "--out", str(out)])
+    assert run_video(args) == 0
+    captured = capsys.readouterr()
+    assert "video seed_straight seed 0:" in captured.err and "0/6 [" in captured.err
+    assert f"wrote {out}" in captured.out and out.stat().st_size > 0
+    # A state agent cannot fly from the camera env's observation: a clear error, exit 2.
+    state = model.parent / "ppo_state"
+    args = parse(add_video_arguments, ["--policy", f"ppo:{state}", "--max-steps", "2",
+                                       "--no-progress", "--out", str(tmp_path / "s.mp4")])
+    assert run_video(args) == 2
+    assert "obs_mode='state'" in capsys.readouterr().err
