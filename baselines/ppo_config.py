@@ -333,10 +333,25 @@ def _read_block(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
     return _deep_merge(_read_block(path.parent / base, (*chain, path)), block)
 
 
+def hyperparameter_path(name: str | Path) -> Path:
+    """``name`` as a hyperparameter file: a path (with a ``.yaml`` suffix or a folder in it)
+    as given, or a bare name looked up among the packaged PPO example files
+    (``configs/examples/<name>.yaml``, installed with the package, so ``uav-land train
+    --config ppo_state`` works from any install); an unknown name is a ``ValueError``
+    listing the packaged ones."""
+    from uav_land_env.config import SCENARIO_DIR, named_yaml_path
+
+    candidate = Path(name)
+    if candidate.suffix in (".yaml", ".yml") or len(candidate.parts) > 1:
+        return candidate  # a path: _read_block names it if it does not exist
+    return named_yaml_path("hyperparameter file", name, SCENARIO_DIR.parent / "examples")
+
+
 def read_hyperparameter_file(path: str | Path) -> dict[str, Any]:
-    """The file as a plain RL Zoo document ``{env id: block}``, its ``base:`` chain merged
-    in (not yet validated: :func:`load_hyperparameters` does that)."""
-    return {ENV_ID: _read_block(Path(path), ())}
+    """The file (a path or a packaged name, :func:`hyperparameter_path`) as a plain RL Zoo
+    document ``{env id: block}``, its ``base:`` chain merged in (not yet validated:
+    :func:`load_hyperparameters` does that)."""
+    return {ENV_ID: _read_block(hyperparameter_path(path), ())}
 
 
 def load_hyperparameters(path: str | Path) -> dict[str, Any]:

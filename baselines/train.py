@@ -461,7 +461,8 @@ def plot_learning_curve(
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-land train``."""
     parser.add_argument("--config", required=True,
-                        help="PPO hyperparameter YAML, e.g. configs/examples/ppo_state.yaml")
+                        help="PPO hyperparameter YAML, or the name of a packaged one "
+                        "(ppo_state, ppo_sensors: configs/examples/)")
     parser.add_argument("--timesteps", type=positive_int, default=None,
                         help="total env steps (default: the file's n_timesteps; 2e5 works)")
     parser.add_argument("--n-envs", type=positive_int, default=None,

@@ -485,3 +485,18 @@ def test_init_model_with_other_spaces_is_an_error(runs, tmp_path):
     with pytest.raises(ValueError, match="other observation or action spaces"):
         train_module.train(config, out_dir=tmp_path / "x", progress=False,
                            init_model=runs["state"][0])
+
+
+def test_train_finds_the_packaged_hyperparameter_files_by_name():
+    """``uav-land train --config ppo_state`` from any install: the name resolves among the
+    packaged configs (installed with uav_land_env), not against the working directory."""
+    from baselines.ppo_config import hyperparameter_path, load_hyperparameters
+    from uav_land_env.config import SCENARIO_DIR
+
+    path = hyperparameter_path("ppo_state")
+    assert path == SCENARIO_DIR.parent / "examples" / "ppo_state.yaml" and path.is_file()
+    assert load_hyperparameters("ppo_state") == load_hyperparameters(path)
+    with pytest.raises(ValueError, match=r"unknown hyperparameter file 'ppo_stat'.*ppo_state"):
+        hyperparameter_path("ppo_stat")
+    with pytest.raises(ValueError, match="does not exist"):
+        load_hyperparameters("nowhere/ppo_state.yaml")
