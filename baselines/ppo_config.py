@@ -9,7 +9,10 @@ arguments and ``env_kwargs``. This benchmark adds ``vec_env`` (``subprocess`` or
 explores a changed task again) and, in ``env_kwargs``, ``learner_observation`` (``true``:
 the policy sees :class:`uav_land_env.wrappers.LearnerObservation`'s frame-invariant
 features of the ``obs_mode`` observation; ``normalize.norm_obs_keys`` then names keys of
-that space).
+that space). RL Zoo's ``env_wrapper: uav_land_env.wrappers.LearnerObservation`` means the
+same as ``learner_observation: true``, and a file without ``env_kwargs`` trains the
+registered env's defaults (``sensors``, physical setpoints), as the zoo does: a zoo file
+such as ``configs/zoo/ppo.yml`` is read by both.
 
 ``base: other.yaml`` inside the env-id block (a path relative to the file) inherits that
 file's block: mappings are merged key by key, recursively; lists and scalars are replaced.
@@ -50,8 +53,14 @@ TOP_LEVEL_KEYS = (
     "n_timesteps", "policy", "n_envs", "vec_env", "normalize", "policy_kwargs", *PPO_KEYS,
     "env_kwargs",
     "curriculum", "eval_freq", "n_eval_episodes", "eval_scenario", "checkpoint_freq",
-    "init_log_std",
+    "init_log_std", "env_wrapper",
 )
+#: The one ``env_wrapper`` (RL Zoo's key) the trainer knows: the same as
+#: ``env_kwargs.learner_observation: true``.
+LEARNER_WRAPPER = "uav_land_env.wrappers.LearnerObservation"
+#: ``env_kwargs`` of a file without any (an RL Zoo file): the registered env's defaults, as
+#: ``gym.make("MovingPadLanding-v0")`` builds it for the zoo.
+ZOO_ENV_KWARGS = {"obs_mode": "sensors", "action_scale": "physical"}
 ENV_KWARGS_KEYS = ("obs_mode", "scenario", "tag_source", "action_scale", "overrides",
                    "max_episode_steps", "learner_observation")
 BASE_KEY = "base"
@@ -366,13 +375,22 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
     raw = read_hyperparameter_file(path)[ENV_ID]
     where = f"{path}: {ENV_ID}"
     _unknown_keys(where, raw, TOP_LEVEL_KEYS)
-    for key in ("n_timesteps", "policy", "env_kwargs"):
+    for key in ("n_timesteps", "policy"):
         if key not in raw:
             raise ValueError(f"{where}: missing required key {key!r}")
     if raw["policy"] != "MultiInputPolicy":
         raise ValueError(f"{where}.policy must be 'MultiInputPolicy' (Dict observations), "
                          f"got {raw['policy']!r}")
-    env_kwargs = _env_kwargs(f"{where}.env_kwargs", raw["env_kwargs"])
+    raw_env_kwargs = raw.get("env_kwargs", ZOO_ENV_KWARGS)
+    wrapper = raw.get("env_wrapper")
+    if wrapper is not None:
+        if wrapper != LEARNER_WRAPPER:
+            raise ValueError(f"{where}.env_wrapper must be {LEARNER_WRAPPER!r} (the learner "
+                             f"observation; the only wrapper the trainer applies), got "
+                             f"{wrapper!r}")
+        if isinstance(raw_env_kwargs, Mapping):
+            raw_env_kwargs = {**raw_env_kwargs, "learner_observation": True}
+    env_kwargs = _env_kwargs(f"{where}.env_kwargs", raw_env_kwargs)
     obs_keys, obs_name = _observation_keys(f"{where}.env_kwargs", env_kwargs)
     hp: dict[str, Any] = {
         "n_timesteps": check_int(f"{where}.n_timesteps", raw["n_timesteps"], 1),

@@ -46,3 +46,13 @@ def test_the_readme_reference_policy_snippet_runs_as_written() -> None:
     action = namespace["action"]
     assert namespace["env"].action_space.contains(action)
     namespace["env"].close()
+
+
+def test_the_readme_vector_api_snippet_runs_as_written() -> None:
+    blocks = [b for b in _python_blocks((ROOT / "README.md").read_text())
+              if "gym.make_vec" in b]
+    assert blocks, "the README lost its vector-API snippet"
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102
+    assert namespace["rewards"].shape == (2,)
+    assert set(namespace["obs"]) and namespace["obs"]["drone_position_m"].shape == (2, 3)
