@@ -94,6 +94,8 @@ def _title(log: EpisodeLog, what: str) -> str:
 
 def _shade_phases(ax: Axes, log: EpisodeLog, first_row: int = 0) -> list[Patch]:
     """Shade each phase's time span; returns legend handles for the phases shown."""
+    if not has_telemetry(log):
+        return []
     dt = log.control_dt_s
     shown: dict[str, Patch] = {}
     for name, start, stop in _phase_runs(log.phase[first_row:]):
@@ -102,6 +104,19 @@ def _shade_phases(ax: Axes, log: EpisodeLog, first_row: int = 0) -> list[Patch]:
         ax.axvspan(t0, t1, color=_colour(name), alpha=0.12, linewidth=0)
         shown.setdefault(name, Patch(color=_colour(name), alpha=0.3, label=name))
     return list(shown.values())
+
+
+def has_telemetry(log: EpisodeLog) -> bool:
+    """Whether the log carries the reference policy's telemetry (phases, EKF, funnel).
+
+    Other policies (PPO, random) log ``"n/a"`` phases and NaN estimates: their plots draw
+    only the simulator truth and the commands, so no panel is empty and no legend lists a
+    series that is not drawn."""
+    return bool(np.any(log.phase != "n/a"))
+
+
+def _finite(values: np.ndarray) -> bool:
+    return bool(np.any(np.isfinite(values)))
 
 
 def _no_data(ax: Axes, text: str) -> None:
@@ -118,10 +133,12 @@ def plot_trajectory(log: EpisodeLog, fig: Figure) -> None:
                label="landing point (rover)")
     drone = log.drone_position_m
     labelled: set[str] = set()
+    telemetry = has_telemetry(log)
     for name, start, stop in _phase_runs(log.phase):
         rows = slice(start, min(stop + 1, len(log)))  # +1 joins the runs up
         kind = "vision" if name in VISION_PHASES else "no vision"
-        label = None if name in labelled else f"drone: {name} ({kind})"
+        label = None if name in labelled else (f"drone: {name} ({kind})" if telemetry
+                                               else "drone")
         labelled.add(name)
         ax_xy.plot(drone[rows, 0], drone[rows, 1], color=_colour(name), linewidth=2.0,
                    label=label)
@@ -165,11 +182,13 @@ def plot_velocity_tracking(log: EpisodeLog, fig: Figure) -> None:
                     label="drone (truth)")[0],
             ax.plot(t, log.rover_velocity_mps[:, index], color="k", linestyle="--",
                     linewidth=1.4, label="rover (truth)")[0],
-            ax.plot(t, log.tag_velocity_mps[:, index], color="#ff7f0e", linestyle=":",
-                    linewidth=1.4, label="rover (policy's estimate, fed forward)")[0],
-            ax.plot(t, log.action[:, index], color="#9467bd", linewidth=0.8, alpha=0.7,
-                    label="drone command")[0],
         ]
+        if _finite(log.tag_velocity_mps[:, index]):  # the reference's estimate only
+            lines.append(ax.plot(t, log.tag_velocity_mps[:, index], color="#ff7f0e",
+                                 linestyle=":", linewidth=1.4,
+                                 label="rover (policy's estimate, fed forward)")[0])
+        lines.append(ax.plot(t, log.action[:, index], color="#9467bd", linewidth=0.8,
+                             alpha=0.7, label="drone command")[0])
         ax.set_ylabel(f"v {axis_name} (m/s)")
         ax.set_title(f"{axis_name.capitalize()} velocity")
         ax.grid(True, alpha=0.3)
@@ -181,6 +200,9 @@ def plot_velocity_tracking(log: EpisodeLog, fig: Figure) -> None:
 def plot_landing_funnel(log: EpisodeLog, fig: Figure) -> None:
     """Plot 3: the funnel (allowed error) and the actual errors against height, descent."""
     ax = fig.subplots()
+    if not has_telemetry(log):
+        _plot_true_approach(log, ax)
+        return
     descent = np.isin(log.phase, DESCENT_PHASES)
     height = log.height_above_pad_m[descent]
     if not descent.any():
@@ -207,31 +229,63 @@ def plot_landing_funnel(log: EpisodeLog, fig: Figure) -> None:
     fig.suptitle(_title(log, "Landing funnel (descend and touchdown phases)"))
 
 
+#: Height above the pad below which a policy without a funnel has its approach drawn.
+APPROACH_HEIGHT_M = 3.0
+
+
+def _plot_true_approach(log: EpisodeLog, ax: Axes) -> None:
+    """Plot 3 for a policy with no funnel: the true horizontal error against the true
+    height of the body above the pad top, over the last approach below
+    :data:`APPROACH_HEIGHT_M` (from the last time the drone was above it)."""
+    height = log.drone_position_m[:, 2] - log.landing_point_m[:, 2]
+    above = np.flatnonzero(height > APPROACH_HEIGHT_M)
+    first = int(above[-1]) + 1 if above.size else 0
+    rows = slice(first, None)
+    if first >= len(log):
+        _no_data(ax, f"the drone ended above {APPROACH_HEIGHT_M:g} m over the pad")
+    else:
+        ax.plot(log.true_horizontal_error_m[rows], height[rows], color="k", linewidth=1.2,
+                label="horizontal error (truth)")
+        ax.plot(log.true_horizontal_error_m[first], height[first], "o", color="k",
+                markersize=5, label=f"start of the approach below {APPROACH_HEIGHT_M:g} m")
+        ax.set_xlim(left=0.0)
+        ax.set_ylim(bottom=min(0.0, float(np.nanmin(height[rows]))))
+        ax.legend(fontsize=8, loc="best")
+    ax.set_xlabel("horizontal error (m)")
+    ax.set_ylabel("body height above the pad top (m)")
+    ax.grid(True, alpha=0.3)
+    ax.figure.suptitle(_title(log, "Final approach (this policy keeps no landing funnel)"))
+
+
 def plot_filter_performance(log: EpisodeLog, fig: Figure) -> None:
     """Plot 4: GPS fixes vs rover EKF vs truth, and the EKF error with 2 sigma."""
     axes = fig.subplots(2, 2, sharex=True)
     t = log.time_s
     fixes = ~np.isnan(log.gps_fix_m[:, 0])
+    ekf = _finite(log.ekf_state[:, :2])
     for index, axis_name in enumerate(("x", "y")):
         ax = axes[0, index]
         ax.plot(t[fixes], log.gps_fix_m[fixes, index], ".", color="0.5", markersize=4,
                 label="GPS fix")
         ax.plot(t, log.rover_position_m[:, index], color="k", linewidth=1.4, label="truth")
-        ax.plot(t, log.ekf_state[:, index], color="#1f77b4", linewidth=1.4,
-                label="EKF estimate")
-        ax.plot(t, log.tag_filter_position_m[:, index], color="#2ca02c", linewidth=1.0,
-                linestyle=":", label="tag filter (vision)")
+        if ekf:
+            ax.plot(t, log.ekf_state[:, index], color="#1f77b4", linewidth=1.4,
+                    label="EKF estimate")
+        if _finite(log.tag_filter_position_m[:, index]):
+            ax.plot(t, log.tag_filter_position_m[:, index], color="#2ca02c", linewidth=1.0,
+                    linestyle=":", label="tag filter (vision)")
         ax.set_ylabel(f"rover {axis_name} (m)")
         ax.set_title(f"Rover position, {axis_name}")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
 
         ax = axes[1, index]
-        error = log.ekf_state[:, index] - log.rover_position_m[:, index]
-        two_sigma = 2.0 * np.sqrt(log.ekf_covariance_diag[:, index])
-        ax.fill_between(t, -two_sigma, two_sigma, color="#1f77b4", alpha=0.2,
-                        label="±2σ (EKF covariance)")
-        ax.plot(t, error, color="#1f77b4", linewidth=1.2, label="EKF error")
+        if ekf:
+            error = log.ekf_state[:, index] - log.rover_position_m[:, index]
+            two_sigma = 2.0 * np.sqrt(log.ekf_covariance_diag[:, index])
+            ax.fill_between(t, -two_sigma, two_sigma, color="#1f77b4", alpha=0.2,
+                            label="±2σ (EKF covariance)")
+            ax.plot(t, error, color="#1f77b4", linewidth=1.2, label="EKF error")
         ax.plot(t[fixes], log.gps_fix_m[fixes, index] - log.rover_position_m[fixes, index],
                 ".", color="0.5", markersize=3, label="GPS fix error")
         # Vision fixes the rover in the autopilot's drifting frame: the EKF follows the
@@ -242,10 +296,11 @@ def plot_filter_performance(log: EpisodeLog, fig: Figure) -> None:
         ax.axhline(0.0, color="k", linewidth=0.8)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"error in {axis_name} (m)")
-        ax.set_title(f"EKF error, {axis_name}")
+        ax.set_title(f"EKF error, {axis_name}" if ekf else f"GPS error, {axis_name}")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    fig.suptitle(_title(log, "Rover EKF: GPS vs estimate vs truth"))
+    fig.suptitle(_title(log, "Rover EKF: GPS vs estimate vs truth" if ekf else
+                        "Rover GPS vs truth (this policy keeps no EKF)"))
 
 
 def plot_tracking_errors(log: EpisodeLog, fig: Figure) -> None:
@@ -259,15 +314,19 @@ def plot_tracking_errors(log: EpisodeLog, fig: Figure) -> None:
         handles = _shade_phases(ax, log, first)
         rows = slice(first, None)
         t = log.time_s[rows]
-        handles = [
-            ax.plot(t, np.maximum(log.horizontal_error_m[rows], _ERROR_FLOOR_M),
-                    color="#ff7f0e", linewidth=1.4, label="estimated (policy)")[0],
-            ax.plot(t, np.maximum(log.true_horizontal_error_m[rows], _ERROR_FLOOR_M),
-                    color="k", linewidth=1.2, linestyle="--", label="true")[0],
-            ax.plot(t, log.allowed_error_m[rows], color="#2ca02c", linewidth=1.0,
-                    linestyle=":", label="allowed error (funnel)")[0],
-            *handles,
-        ]
+        phase_handles, handles = handles, []
+        if _finite(log.horizontal_error_m[rows]):
+            handles.append(ax.plot(t, np.maximum(log.horizontal_error_m[rows], _ERROR_FLOOR_M),
+                                   color="#ff7f0e", linewidth=1.4,
+                                   label="estimated (policy)")[0])
+        handles.append(ax.plot(t, np.maximum(log.true_horizontal_error_m[rows],
+                                             _ERROR_FLOOR_M),
+                               color="k", linewidth=1.2, linestyle="--", label="true")[0])
+        if _finite(log.allowed_error_m[rows]):
+            handles.append(ax.plot(t, log.allowed_error_m[rows], color="#2ca02c",
+                                   linewidth=1.0, linestyle=":",
+                                   label="allowed error (funnel)")[0])
+        handles += phase_handles
         if log.touchdown_error_m is not None:
             handles.append(ax.axhline(max(log.touchdown_error_m, _ERROR_FLOOR_M),
                                       color="#d62728", linewidth=0.8,

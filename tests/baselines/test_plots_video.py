@@ -264,3 +264,49 @@ def test_video_of_a_ppo_agent_with_a_progress_bar(tmp_path: Path,
                                        "--no-progress", "--out", str(tmp_path / "s.mp4")])
     assert run_video(args) == 2
     assert "obs_mode='state'" in capsys.readouterr().err
+
+
+def _drawn_legend_entries(figure) -> list[tuple[str, bool]]:
+    """(label, drawn with finite data) for every legend entry of every axes."""
+    from matplotlib.lines import Line2D
+
+    entries = []
+    for ax in figure.axes:
+        legend = ax.get_legend()
+        if legend is None:
+            continue
+        for handle, text in zip(legend.legend_handles, legend.get_texts(), strict=True):
+            label = text.get_text()
+            source = next((line for line in ax.get_lines() if line.get_label() == label), None)
+            if isinstance(handle, Line2D) and source is not None:
+                drawn = bool(np.isfinite(np.asarray(source.get_ydata(), float)).any())
+            else:
+                drawn = True  # patches: phase shading, filled bands
+            entries.append((label, drawn))
+    return entries
+
+
+def test_ppo_plots_draw_only_what_the_policy_has(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from matplotlib.figure import Figure
+
+    from baselines.plots import _PLOTTERS, has_telemetry
+
+    model = Path(__file__).resolve().parents[2] / "results" / "models" / "ppo_sensors"
+    log = record_episode("seed_straight", 0, policy=f"ppo:{model}", tag_source="geometric")
+    assert log.outcome == "landed" and not has_telemetry(log)
+    texts = []
+    for name, (plotter, size_in) in _PLOTTERS.items():
+        figure = Figure(figsize=size_in)
+        plotter(log, figure)
+        entries = _drawn_legend_entries(figure)
+        assert entries, name
+        assert all(drawn for _, drawn in entries), (name, entries)
+        labels = [label for label, _ in entries]
+        assert not any("n/a" in label or "EKF" in label or "funnel" in label
+                       for label in labels), (name, labels)
+        texts += [t.get_text() for ax in figure.axes for t in ax.texts]
+        texts.append(figure._suptitle.get_text())
+    assert not any("no descent phase" in t for t in texts)
+    assert any("keeps no EKF" in t for t in texts)
+    assert any("keeps no landing funnel" in t for t in texts)
