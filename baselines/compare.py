@@ -1,9 +1,9 @@
-"""Compare evaluations: one table (policy x scenario) and a bar chart of success rates.
+"""Compare evaluations: one table (policy x scenario) and a chart of success rates.
 
 Reads the JSON files that :func:`baselines.evaluate.write_evaluation` writes (``uav-land
 evaluate --out DIR`` leaves ``DIR/evaluation.json``) and writes ``<name>.md``,
-``<name>.csv`` and ``<name>.png``. Each cell is ``success % [Wilson 95 %] / median
-touchdown error cm``, e.g. ``97 [92, 99] / 2.3``; ``-`` where a policy was not evaluated on
+``<name>.csv`` and ``<name>.png`` (a colour grid). Each cell is ``success % [Wilson 95 %] /
+median touchdown error cm``, e.g. ``97 [92, 99] / 2.3``; ``-`` where a policy was not evaluated on
 a scenario (or never landed, for the error).
 
 Example::
@@ -121,37 +121,53 @@ def _markdown(policies, scenarios, cells, sources) -> str:
             "end is an abort.\n\nSources: " + ", ".join(f"`{p}`" for p in sources) + "\n")
 
 
-def _bar_chart(policies, scenarios, cells, png_path: Path) -> None:
+def _short_policy(policy: str) -> str:
+    """``ppo:results/models/ppo_sensors/model.zip`` -> ``ppo:ppo_sensors``, for axis labels."""
+    if policy.startswith("ppo:"):
+        path = Path(policy[4:])
+        return f"ppo:{(path.parent if path.suffix == '.zip' else path).name}"
+    return policy
+
+
+def success_chart(policies, scenarios, cells, png_path: Path) -> None:
+    """A policy x scenario grid coloured by success rate (the safe-end rate on an abort
+    scenario), each cell printing the rate and the median touchdown error: readable at a
+    glance for a whole suite, where grouped bars of 14+ scenarios were not."""
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    width_in = 2.0 + len(scenarios) * max(1.2, 0.45 * len(policies))
-    figure = Figure(figsize=(max(6.0, width_in), 5.0), constrained_layout=True)
+    rates = np.full((len(policies), len(scenarios)), np.nan)
+    for i, policy in enumerate(policies):
+        for j, scenario in enumerate(scenarios):
+            if (policy, scenario) in cells:
+                rates[i, j] = 100 * headline_rate(cells[(policy, scenario)])[1]
+    figure = Figure(figsize=(2.5 + 0.95 * len(scenarios), 1.6 + 0.75 * len(policies)),
+                    constrained_layout=True)
     FigureCanvasAgg(figure)
     axis = figure.subplots()
-    width = 0.8 / len(policies)
-    x = np.arange(len(scenarios))
+    image = axis.imshow(np.ma.masked_invalid(rates), cmap="RdYlGn", vmin=0, vmax=100,
+                        aspect="auto")
     for i, policy in enumerate(policies):
-        present = [j for j, s in enumerate(scenarios) if (policy, s) in cells]
-        summaries = [cells[(policy, scenarios[j])] for j in present]
-        rates = np.array([100 * headline_rate(s)[1] for s in summaries])
-        bounds = np.array([headline_rate(s)[2] for s in summaries]).reshape(-1, 2) * 100
-        # Clipped at 0: the rounded interval can sit a hair inside the rate (1.0 - 1e-16).
-        yerr = (np.clip(np.vstack([rates - bounds[:, 0], bounds[:, 1] - rates]), 0, None)
-                if present else None)
-        centres = x[present] + (i - (len(policies) - 1) / 2) * width
-        axis.bar(centres, rates, width, yerr=yerr, capsize=3, label=policy)
-        for centre, rate in zip(centres, rates, strict=True):  # readable even at 0 %
-            axis.text(centre, 1.5, f"{rate:.0f}", ha="center", va="bottom", fontsize="x-small")
-    axis.set_xticks(x, scenarios, rotation=20 if len(scenarios) > 4 else 0)
-    axis.set_xlim(-0.5, len(scenarios) - 0.5)
-    axis.set_ylabel("success rate (%)")
-    axis.set_ylim(0, 105)
-    axis.grid(axis="y", alpha=0.3)
-    axis.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=min(3, len(policies)),
-                fontsize="small", frameon=False)
-    axis.set_title("Landing success per scenario (error bars: Wilson 95 %)", fontsize="medium")
+        for j, scenario in enumerate(scenarios):
+            summary = cells.get((policy, scenario))
+            if summary is None:
+                axis.text(j, i, "-", ha="center", va="center", fontsize=10, color="0.4")
+                continue
+            prefix, rate, _ = headline_rate(summary)
+            error = summary["touchdown_error_median_m"]
+            text = f"{prefix}{100 * rate:.0f} %"
+            if error is not None:
+                text += f"\n{100 * error:.1f} cm"
+            dark = 25 <= 100 * rate <= 75  # the colour map's light middle
+            axis.text(j, i, text, ha="center", va="center", fontsize=9,
+                      color="black" if dark or rate > 0.75 else "white")
+    axis.set_xticks(range(len(scenarios)), scenarios, rotation=35, ha="right",
+                    fontsize=10)
+    axis.set_yticks(range(len(policies)), [_short_policy(p) for p in policies], fontsize=10)
+    colorbar = figure.colorbar(image, ax=axis, fraction=0.025, pad=0.01)
+    colorbar.set_label("success % (safe end on an abort scenario)", fontsize=9)
+    axis.set_title("Success per scenario, and median touchdown error", fontsize=12)
     figure.savefig(png_path, dpi=100)
 
 
@@ -159,7 +175,7 @@ def compare(
     evaluation_json_paths: Sequence[str | Path], out_dir: str | Path, name: str = "comparison",
 ) -> dict[str, Path]:
     """Write ``<name>.md``, ``<name>.csv`` (rows: policies, columns: scenarios) and
-    ``<name>.png`` (grouped success-rate bars with Wilson intervals); returns the paths."""
+    ``<name>.png`` (:func:`success_chart`); returns the paths."""
     policies, scenarios, cells = collect(evaluation_json_paths)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -170,7 +186,7 @@ def compare(
         writer.writerow(["policy", *scenarios])
         for policy in policies:
             writer.writerow([policy, *(format_cell(cells.get((policy, s))) for s in scenarios)])
-    _bar_chart(policies, scenarios, cells, paths["png"])
+    success_chart(policies, scenarios, cells, paths["png"])
     return paths
 
 

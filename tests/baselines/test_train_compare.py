@@ -354,6 +354,22 @@ def test_compare_chart_with_rounded_intervals(tmp_path):
     assert paths["png"].read_bytes()[:8] == PNG_MAGIC
 
 
+def test_the_chart_of_a_whole_suite_is_readable(tmp_path):
+    """14 scenarios x 4 policies: a grid about 1.5k px wide with every cell labelled (the
+    grouped bars were 2540x500 px with 7-pt text)."""
+    import struct
+
+    scenarios = [f"scenario_{i}" for i in range(14)]
+    groups = [records_for(p, s, ["landed", "crashed"], [0.02, None])
+              for p in ("reference", "ppo:a", "ppo:b", "random") for s in scenarios]
+    path = write_evaluation([r for g in groups for r in g], [summarize(g) for g in groups],
+                            tmp_path / "e")["json"]
+    png = compare([path], tmp_path / "cmp")["png"].read_bytes()
+    width, height = struct.unpack(">II", png[16:24])
+    assert 1000 <= width <= 1700 and height >= 400
+    assert width / height < 4.5
+
+
 def compare_args(*argv):
     return add_compare_arguments(argparse.ArgumentParser()).parse_args(list(argv))
 
