@@ -11,6 +11,8 @@ Subcommands:
               tracking, landing funnel, filter performance, tracking errors)
   video       one episode to MP4: onboard camera with detections, chase view, overlay
   scenarios   list the shipped scenarios and suites with their descriptions
+  config      print the configuration reference (every key, its type, default and
+              meaning), or a scenario's resolved values as YAML
   smoke       fly a few short episodes with a simple scripted climb-and-chase and print
               what happened (a check that the installation works)
 """
@@ -33,7 +35,6 @@ from baselines.arguments import (
     non_negative_int,
     positive_int,
 )
-
 
 
 def _evaluation_outputs(out: str, name: str) -> Path:
@@ -226,6 +227,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_video.set_defaults(func=run_video)
     p_scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     p_scen.set_defaults(func=_cmd_scenarios)
+    from baselines.config_reference import add_config_arguments, run_config
+
+    p_config = sub.add_parser(
+        "config", help="print the configuration reference, or a scenario's resolved values")
+    add_config_arguments(p_config)
+    p_config.set_defaults(func=run_config)
     p_smoke = sub.add_parser("smoke", help="fly short scripted episodes to check the install")
     p_smoke.add_argument("--scenario", default="seed_straight",
                          help="scenario name or YAML path (default: seed_straight)")

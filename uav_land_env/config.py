@@ -130,6 +130,8 @@ class TaskConfig:
             (armed in OFFBOARD near the rover, for RL curricula).
         drone_start_yaw_rad: heading at the start; ``drone_start_yaw_jitter_rad`` adds a
             uniform jitter.
+        drone_start_yaw_jitter_rad: half-width of the uniform jitter added to
+            ``drone_start_yaw_rad`` (0: none).
         airborne_height_m: (min, max) start height above the ground for airborne starts.
         airborne_offset_m: maximum horizontal start offset from the pad (uniform disc).
         airborne_match_rover_velocity: airborne starts move with the rover.
@@ -248,6 +250,12 @@ class EnvConfig:
     The public calibration a real robot would also know (camera intrinsics and mount,
     tag layout, autopilot limits, rates) lives here; a controller may read it through
     ``env.unwrapped.config`` but never the simulator's internal state.
+
+    Attributes:
+        name: the scenario's name (``load_config`` makes it the YAML file's stem, or
+            ``"custom"`` for a mapping, unless the scenario sets one).
+        description: what the scenario tests, in a sentence or two (``uav-land
+            scenarios`` prints it).
     """
 
     name: str = "default"

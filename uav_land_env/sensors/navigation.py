@@ -93,7 +93,12 @@ class GpsConfig:
 
 @dataclass(frozen=True)
 class WheelOdometryConfig:
-    """Rover wheel odometry: body velocity (forward, left) at ``rate_hz``."""
+    """Rover wheel odometry: body velocity (forward, left) at ``rate_hz``.
+
+    Attributes:
+        rate_hz: measurement rate.
+        noise_mps: per-axis white noise on the measured velocity.
+    """
 
     rate_hz: float = 20.0
     noise_mps: float = 0.3
@@ -105,7 +110,14 @@ class WheelOdometryConfig:
 
 @dataclass(frozen=True)
 class ImuConfig:
-    """Rover IMU yaw rate at ``rate_hz`` with white noise and a wandering bias."""
+    """Rover IMU yaw rate at ``rate_hz`` with white noise and a wandering bias.
+
+    Attributes:
+        rate_hz: measurement rate.
+        noise_radps: white noise on the measured yaw rate.
+        bias_radps: steady-state std of the wandering bias (0 disables it).
+        bias_time_constant_s: correlation time of the bias.
+    """
 
     rate_hz: float = 20.0
     noise_radps: float = 0.02

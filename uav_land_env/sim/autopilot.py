@@ -70,6 +70,53 @@ class AutopilotConfig:
     position error); attitude gains in 1/s; rate gains scale the inertia, i.e. they are
     angular accelerations per rate error (1/s), per integrated error (1/s^2) and per
     rate-error derivative (dimensionless).
+
+    Attributes:
+        max_horizontal_speed_mps: limit of the horizontal velocity setpoint, and the
+            agent's horizontal action bound (PX4 ``MPC_XY_VEL_MAX``).
+        max_up_speed_mps: limit of the climb-rate setpoint, and the agent's vertical
+            action bound (``MPC_Z_VEL_MAX_UP``).
+        max_down_speed_mps: limit of the descent-rate setpoint (``MPC_Z_VEL_MAX_DN``).
+        max_tilt_rad: tilt limit of the thrust vector (``MPC_TILTMAX_AIR``).
+        max_yaw_rate_radps: limit of the yaw-rate setpoint, and the agent's yaw-rate
+            action bound.
+        velocity_p_xy: horizontal velocity-loop proportional gain.
+        velocity_i_xy: horizontal velocity-loop integral gain.
+        velocity_p_z: vertical velocity-loop proportional gain (``MPC_Z_VEL_P_ACC``).
+        velocity_i_z: vertical velocity-loop integral gain (``MPC_Z_VEL_I_ACC``).
+        position_p_xy: horizontal position gain of HOLD, LAND and RTL (``MPC_XY_P``).
+        position_p_z: vertical position gain of HOLD and RTL (``MPC_Z_P``).
+        attitude_p_roll_pitch: roll and pitch attitude gain (``MC_ROLL_P`` /
+            ``MC_PITCH_P``).
+        attitude_p_yaw: yaw attitude gain (``MC_YAW_P``).
+        rate_p_roll_pitch: roll and pitch rate-loop proportional gain.
+        rate_i_roll_pitch: roll and pitch rate-loop integral gain.
+        rate_d_roll_pitch: roll and pitch rate-loop derivative gain.
+        rate_p_yaw: yaw rate-loop proportional gain.
+        rate_i_yaw: yaw rate-loop integral gain.
+        max_rate_roll_pitch_radps: limit of the roll and pitch rate setpoints
+            (``MC_ROLLRATE_MAX``).
+        max_rate_yaw_radps: limit of the yaw-rate setpoint of the attitude loop
+            (``MC_YAWRATE_MAX``).
+        offboard_entry_s: how long offboard setpoints must stream before the autopilot
+            arms and enters OFFBOARD (and before it leaves the link-loss HOLD for it).
+        offboard_loss_timeout_s: a gap in the setpoint stream this long triggers the
+            offboard-loss failsafe (``COM_OF_LOSS_T``).
+        offboard_loss_action: the failsafe's mode: ``"hold"``, ``"land"`` or ``"rtl"``
+            (``COM_OBL_RC_ACT``).
+        land_speed_mps: descent rate of LAND and of RTL's final landing
+            (``MPC_LAND_SPEED``).
+        takeoff_clearance_m: estimated height above the arming point after which a
+            ground start is flying; below it horizontal and yaw setpoints are ignored.
+        land_detect_time_s: time at low thrust without vertical motion, while landing,
+            after which the land detector disarms.
+        rtl_altitude_m: height above home that RTL climbs to (if lower) before flying
+            home.
+        rtl_speed_mps: horizontal speed of RTL's flight home.
+        battery_rtl_soc: state of charge at or below which the autopilot returns to
+            launch, and does not arm (``BAT_CRIT_THR``).
+        battery_land_soc: state of charge at or below which it lands where it is
+            (``BAT_EMERGEN_THR``).
     """
 
     max_horizontal_speed_mps: float = 12.0  # MPC_XY_VEL_MAX

@@ -179,7 +179,11 @@ class FaultTiming:
 @dataclass(frozen=True)
 class TagOcclusionConfig(FaultTiming):
     """Tag occlusion; ``kind``: ``"cover"`` (the pad is covered) or ``"glare"`` (the frame
-    is saturated). Both make every tag source report no detection."""
+    is saturated). Both make every tag source report no detection.
+
+    Attributes:
+        kind: ``"cover"`` (the pad is covered) or ``"glare"`` (the frame is saturated).
+    """
 
     kind: str = "cover"
 
@@ -190,7 +194,11 @@ class TagOcclusionConfig(FaultTiming):
 
 @dataclass(frozen=True)
 class GpsBiasJumpConfig(FaultTiming):
-    """A GPS bias jump: ``magnitude_m`` added to the fix, in a direction drawn per event."""
+    """A GPS bias jump: ``magnitude_m`` added to the fix, in a direction drawn per event.
+
+    Attributes:
+        magnitude_m: size of the offset added to every rover GPS fix of an event.
+    """
 
     magnitude_m: float = 3.0
 
@@ -201,7 +209,11 @@ class GpsBiasJumpConfig(FaultTiming):
 
 @dataclass(frozen=True)
 class FastDrainConfig(FaultTiming):
-    """Faster battery drain while active: ``drain_multiplier`` times the normal draw."""
+    """Faster battery drain while active: ``drain_multiplier`` times the normal draw.
+
+    Attributes:
+        drain_multiplier: factor on the battery's draw while the fault is active.
+    """
 
     drain_multiplier: float = 3.0
 
@@ -212,7 +224,11 @@ class FastDrainConfig(FaultTiming):
 
 @dataclass(frozen=True)
 class RoverStopConfig(FaultTiming):
-    """A sudden rover stop: brake at ``deceleration_mps2`` and stay stopped while active."""
+    """A sudden rover stop: brake at ``deceleration_mps2`` and stay stopped while active.
+
+    Attributes:
+        deceleration_mps2: braking deceleration to the standstill.
+    """
 
     deceleration_mps2: float = 5.0
 
@@ -227,6 +243,11 @@ class RoverTurnConfig(FaultTiming):
 
     ``direction``: ``"left"`` (counter-clockwise), ``"right"`` or ``"random"`` (drawn per
     event).
+
+    Attributes:
+        heading_change_rad: total heading change of one event, spread evenly over it.
+        direction: ``"left"`` (counter-clockwise), ``"right"`` or ``"random"`` (drawn per
+            event).
     """
 
     heading_change_rad: float = 0.8
@@ -242,7 +263,12 @@ class RoverTurnConfig(FaultTiming):
 class LowBatteryConfig:
     """A low battery at the start: the state of charge is drawn uniformly in
     ``initial_soc = [min, max]`` (``None``: off, the battery starts at
-    ``battery.initial_soc``)."""
+    ``battery.initial_soc``).
+
+    Attributes:
+        initial_soc: ``[min, max]`` of the state of charge at the start, drawn uniformly
+            (``None``: off).
+    """
 
     initial_soc: tuple[float, float] | None = None
 
