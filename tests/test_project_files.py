@@ -56,3 +56,23 @@ def test_the_readme_vector_api_snippet_runs_as_written() -> None:
     exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102
     assert namespace["rewards"].shape == (2,)
     assert set(namespace["obs"]) and namespace["obs"]["drone_position_m"].shape == (2, 3)
+
+
+def test_the_readme_add_a_scenario_example_loads_and_flies(tmp_path: Path) -> None:
+    import gymnasium as gym
+
+    import uav_land_env  # noqa: F401
+    from uav_land_env import load_config
+
+    text = (ROOT / "README.md").read_text()
+    section = text.split("### Add a scenario", 1)[1]
+    example = re.search(r"```yaml\n(.*?)```", section, flags=re.S).group(1)
+    path = tmp_path / "my_scenario.yaml"
+    path.write_text(example)
+    config = load_config(str(path))
+    assert config.rover.trajectory == "circle" and config.rover.circle_radius_m == 6.0
+    assert config.wind.mean_speed_mps == 4.0
+    env = gym.make("MovingPadLanding-v0", scenario=str(path))
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
