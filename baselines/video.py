@@ -35,6 +35,7 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines.arguments import PPO_TRUST_NOTE, check_output_file
+from baselines.mp4_writer import Mp4Writer
 from baselines.episode_log import (
     EpisodeLog,
     add_episode_arguments,
@@ -221,7 +222,7 @@ def write_episode_video(
         raise ValueError(f"end_hold_s must be in [0, 60] seconds, got {end_hold_s!r}")
     env = gym.make("MovingPadLanding-v0", scenario=scenario, obs_mode="rgb",
                    tag_source=tag_source, render_mode="rgb_array")
-    writer: cv2.VideoWriter | None = None
+    writer: Mp4Writer | None = None
     try:
         composer = _FrameComposer(env, height_px, chase_every)
         sim = env.unwrapped._sim
@@ -232,18 +233,12 @@ def write_episode_video(
 
         def write(frame: np.ndarray, count: int) -> None:
             nonlocal writer, frames, frame_size
+            # yuv420p wants even sizes: drop an odd last row or column.
+            frame = frame[:frame.shape[0] // 2 * 2, :frame.shape[1] // 2 * 2]
             if writer is None:
                 out_path.parent.mkdir(parents=True, exist_ok=True)
                 size = frame_size = (frame.shape[1], frame.shape[0])
-                writer = cv2.VideoWriter(str(out_path), cv2.VideoWriter_fourcc(*"mp4v"),
-                                         float(fps), size)
-                if not writer.isOpened():
-                    raise RuntimeError(
-                        f"OpenCV could not open an 'mp4v' video writer for {str(out_path)!r} "
-                        f"({size[0]}x{size[1]} at {fps} fps): check that the folder is "
-                        "writable and that this OpenCV build has FFmpeg "
-                        "(cv2.getBuildInformation())"
-                    )
+                writer = Mp4Writer(out_path, size, fps)
             for _ in range(count):
                 writer.write(frame)
             frames += count
@@ -275,7 +270,7 @@ def write_episode_video(
             write(composer.compose(final["obs"], lines, _banner(log)), final["due"] + hold)
     finally:
         if writer is not None:
-            writer.release()
+            writer.close()
         env.close()
     return VideoSummary(out_path, frames, frame_size[0], frame_size[1], fps, log)
 
@@ -315,8 +310,9 @@ def record_video(
         then ``round(end_hold_s * fps)`` copies of it.
 
     Raises:
-        ValueError: bad path, scenario or parameter. RuntimeError: OpenCV cannot write
-            MP4 (``mp4v``) here.
+        ValueError: bad path, scenario or parameter. RuntimeError: no MP4 writer works
+            here (H.264 needs imageio-ffmpeg, the ``video`` extra; without it OpenCV's
+            ``mp4v`` is used, with a warning).
     """
     return write_episode_video(scenario, seed, out_path, tag_source, fps, max_steps,
                                chase_every, height_px, end_hold_s, policy).path

@@ -219,6 +219,34 @@ def test_record_video_writes_a_readable_mp4(tmp_path: Path) -> None:
     assert frames[0].shape == (480, 1280, 3)  # camera 640x480 beside chase 640x480
     assert all(f.std() > 10.0 for f in frames[::10])
     assert path.stat().st_size < 2_000_000
+    # H.264 (what browsers and GitHub play), not OpenCV's MPEG-4 Part 2.
+    assert _mp4_codec(path) == "avc1"
+
+
+def _mp4_codec(path: Path) -> str:
+    """The sample-entry fourcc of the MP4's video track (``avc1`` = H.264, ``mp4v`` = Part 2),
+    read from the file's own boxes so no decoder decides."""
+    data = path.read_bytes()
+    for fourcc in (b"avc1", b"mp4v", b"hev1", b"vp09"):
+        index = data.find(b"stsd")
+        if index >= 0 and data.find(fourcc, index, index + 64) >= 0:
+            return fourcc.decode()
+    return "unknown"
+
+
+def test_without_imageio_ffmpeg_the_writer_falls_back_and_says_so(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from baselines import mp4_writer
+
+    monkeypatch.setattr(mp4_writer, "h264_available", lambda: False)
+    with pytest.warns(UserWarning, match=r"uav-land-bench\[video\]"):
+        writer = mp4_writer.Mp4Writer(tmp_path / "x.mp4", (64, 48), 20.0)
+    with writer:
+        for _ in range(3):
+            writer.write(np.zeros((48, 64, 3), np.uint8))
+    assert writer.codec == mp4_writer.MPEG4_PART2 and _mp4_codec(tmp_path / "x.mp4") == "mp4v"
+    with pytest.raises(ValueError, match="must be even"):
+        mp4_writer.Mp4Writer(tmp_path / "y.mp4", (63, 48), 20.0)
 
 
 def test_record_video_bad_inputs(tmp_path: Path) -> None:
