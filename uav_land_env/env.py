@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from uav_land_env.chase_view import render_chase_frame
 from uav_land_env.config import EnvConfig, load_config
 from uav_land_env.fault_injection import FRAME_DROPPED, FRAME_OK, make_fault_injector
 from uav_land_env.frames import enu_to_ned_fast, quat_normalize, rotation_matrix_to_quat
@@ -656,8 +657,11 @@ class MovingPadLandingEnv(gym.Env):
         return info
 
     def _chase_frame(self, width: int = 640, height: int = 480) -> np.ndarray:
-        import pybullet as p
+        return render_chase_frame(self._sim.world.client, self._sim.world.ground_id,
+                                  *self._chase_camera(), width, height)
 
+    def _chase_camera(self) -> tuple[list[float], float, float, float]:
+        """Target, distance, yaw and pitch (deg) of the chase camera at this step."""
         sim = self._sim
         target = list(sim.drone_position_m)
         rover_x, rover_y = sim.rover.position_m
@@ -668,13 +672,7 @@ class MovingPadLandingEnv(gym.Env):
                                           sim.drone_position_m[1] - rover_y)
         distance += 1.2 * sim.drone_position_m[2]
         yaw_deg = math.degrees(sim.rover.yaw_rad) - 90.0
-        client = sim.world.client
-        view = client.computeViewMatrixFromYawPitchRoll(target, distance, yaw_deg, -30.0, 0.0, 2)
-        projection = client.computeProjectionMatrixFOV(60.0, width / height, 0.05, 200.0)
-        _, _, rgba, _, _ = client.getCameraImage(
-            width, height, view, projection, renderer=p.ER_TINY_RENDERER
-        )
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+        return target, distance, yaw_deg, -30.0
 
     def _follow_camera(self) -> None:
         sim = self._sim
