@@ -20,6 +20,8 @@ Subcommands:
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib
 import sys
 import time
 from collections.abc import Sequence
@@ -141,7 +143,45 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: Commands whose arguments live in their own modules: (module, argument adder, runner,
+#: help, description).
+_MODULE_COMMANDS = {
+    "train": ("baselines.train", "add_train_arguments", "run_train",
+              "train PPO from a hyperparameter file", None),
+    "distill": ("baselines.distill", "add_distill_arguments", "run_distill",
+                "DAgger: a sensors PPO student imitates a state PPO teacher",
+                "Distil a state PPO teacher into a sensors PPO student (DAgger); fine-tune "
+                "it afterwards with train --init-model."),
+    "imitate": ("baselines.imitate", "add_imitate_arguments", "run_imitate",
+                "DAgger: a learned student imitates the reference policy",
+                "Train a student (an SB3 PPO actor on the frame-invariant learner "
+                "observation) by DAgger from the reference policy, over a scenario mixture "
+                "with a success-driven curriculum; fine-tune it afterwards with train "
+                "--init-model."),
+    "reproduce": ("baselines.recipes", "add_reproduce_arguments", "run_reproduce",
+                  "train a shipped agent again from its recipe",
+                  "Run the parts of a shipped agent's recipe (configs/ppo/AGENT/) in order, "
+                  "each starting from the previous part's model; the result goes to --out "
+                  "(default runs/reproduce/AGENT)."),
+    "compare": ("baselines.compare", "add_compare_arguments", "run_compare",
+                "one table and chart from evaluation files", None),
+    "plots": ("baselines.plots", "add_plots_arguments", "run_plots",
+              "the five reference plots of one episode",
+              "Plot a logged episode (--log) or record one first."),
+    "video": ("baselines.video", "add_video_arguments", "run_video",
+              "one episode to MP4 (camera, chase view, overlay)", None),
+    "config": ("baselines.config_reference", "add_config_arguments", "run_config",
+               "print the configuration reference, or a scenario's resolved values", None),
+}
+
+
+def _run_with_command(run, name: str, args: argparse.Namespace) -> int:
+    return run(args, f"uav-land {name} " + " ".join(sys.argv[2:]))
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``uav-land`` parser. With ``command``, only that command's module is imported
+    and its arguments added (the others are listed with their help); None: all of them."""
     parser = _Parser(
         prog="uav-land",
         description="Vision-based quadrotor landing on a moving ground vehicle: benchmark CLI.",
@@ -178,61 +218,21 @@ def build_parser() -> argparse.ArgumentParser:
                         help="file name stem of the outputs, without a folder (default: "
                         "evaluation)")
     p_eval.set_defaults(func=_cmd_evaluate)
-    from baselines.compare import add_compare_arguments, run_compare
-    from baselines.plots import add_plots_arguments, run_plots
-    from baselines.train import add_train_arguments, run_train
-    from baselines.video import add_video_arguments, run_video
-
-    p_train = sub.add_parser("train", help="train PPO from a hyperparameter file")
-    add_train_arguments(p_train)
-    p_train.set_defaults(func=run_train)
-    from baselines.distill import add_distill_arguments, run_distill
-
-    p_distill = sub.add_parser(
-        "distill", help="DAgger: a sensors PPO student imitates a state PPO teacher",
-        description="Distil a state PPO teacher into a sensors PPO student (DAgger); "
-                    "fine-tune it afterwards with train --init-model.")
-    add_distill_arguments(p_distill)
-    p_distill.set_defaults(func=lambda args: run_distill(
-        args, "uav-land distill " + " ".join(sys.argv[2:])))
-    from baselines.imitate import add_imitate_arguments, run_imitate
-
-    p_imitate = sub.add_parser(
-        "imitate", help="DAgger: a learned student imitates the reference policy",
-        description="Train a student (an SB3 PPO actor on the frame-invariant learner "
-                    "observation) by DAgger from the reference policy, over a scenario "
-                    "mixture with a success-driven curriculum; fine-tune it afterwards "
-                    "with train --init-model.")
-    add_imitate_arguments(p_imitate)
-    p_imitate.set_defaults(func=lambda args: run_imitate(
-        args, "uav-land imitate " + " ".join(sys.argv[2:])))
-    from baselines.recipes import add_reproduce_arguments, run_reproduce
-
-    p_reproduce = sub.add_parser(
-        "reproduce", help="train a shipped agent again from its recipe",
-        description="Run the parts of a shipped agent's recipe (configs/ppo/AGENT/) in "
-                    "order, each starting from the previous part's model; the result goes "
-                    "to --out (default runs/reproduce/AGENT).")
-    add_reproduce_arguments(p_reproduce)
-    p_reproduce.set_defaults(func=run_reproduce)
-    p_compare = sub.add_parser("compare", help="one table and chart from evaluation files")
-    add_compare_arguments(p_compare)
-    p_compare.set_defaults(func=run_compare)
-    p_plots = sub.add_parser("plots", help="the five reference plots of one episode",
-                             description="Plot a logged episode (--log) or record one first.")
-    add_plots_arguments(p_plots)
-    p_plots.set_defaults(func=run_plots)
-    p_video = sub.add_parser("video", help="one episode to MP4 (camera, chase view, overlay)")
-    add_video_arguments(p_video)
-    p_video.set_defaults(func=run_video)
+    # The other commands' modules import matplotlib, torch, OpenCV...: only the command
+    # being run has its module imported and its arguments added, so that `uav-land
+    # --help` and every command start fast.
+    for name, (module, adder, runner, help_text, description) in _MODULE_COMMANDS.items():
+        command_parser = sub.add_parser(name, help=help_text, description=description)
+        if command not in (None, name):
+            continue
+        imported = importlib.import_module(module)
+        getattr(imported, adder)(command_parser)
+        run = getattr(imported, runner)
+        if name in ("distill", "imitate"):  # they record the command line they ran
+            run = functools.partial(_run_with_command, run, name)
+        command_parser.set_defaults(func=run)
     p_scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     p_scen.set_defaults(func=_cmd_scenarios)
-    from baselines.config_reference import add_config_arguments, run_config
-
-    p_config = sub.add_parser(
-        "config", help="print the configuration reference, or a scenario's resolved values")
-    add_config_arguments(p_config)
-    p_config.set_defaults(func=run_config)
     p_smoke = sub.add_parser("smoke", help="fly short scripted episodes to check the install")
     p_smoke.add_argument("--scenario", default="seed_straight",
                          help="scenario name or YAML path (default: seed_straight)")
@@ -248,7 +248,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``uav-land`` console script."""
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    args = build_parser(command if command in _MODULE_COMMANDS else "").parse_args(argv)
     return args.func(args)
 
 

@@ -76,3 +76,29 @@ def test_the_readme_add_a_scenario_example_loads_and_flies(tmp_path: Path) -> No
     env.reset(seed=0)
     env.step(env.action_space.sample())
     env.close()
+
+
+def _modules_after(code: str) -> set[str]:
+    import subprocess
+    import sys
+
+    script = code + "\nimport sys, json\nprint(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         cwd=ROOT, check=True).stdout.strip().splitlines()[-1]
+    import json
+
+    return set(json.loads(out))
+
+
+def test_start_up_imports_nothing_heavy() -> None:
+    """`import uav_land_env` and `uav-land --help` stay fast: they import neither SciPy's
+    optimiser, matplotlib, torch nor stable-baselines3 (0.2-1 s each)."""
+    heavy = {"scipy.optimize", "matplotlib", "torch", "stable_baselines3"}
+    assert not heavy & _modules_after("import uav_land_env")
+    helped = _modules_after(
+        "from baselines.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass")
+    assert not heavy & helped
+    # A command imports what it needs, and only that.
+    assert "matplotlib" not in _modules_after(
+        "from baselines.cli import build_parser\nbuild_parser('evaluate')")

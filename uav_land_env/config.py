@@ -37,7 +37,6 @@ import numpy as np
 import yaml
 
 from uav_land_env.randomization import RandomizationConfig, check_randomization_fits
-from uav_land_env.sensors.calibration import fitted_tag_model
 from uav_land_env.sensors.camera import CameraConfig
 from uav_land_env.sensors.camera_effects import CameraEffectsConfig, _check_monotonic
 from uav_land_env.sensors.camera_sensor import PerceptionConfig
@@ -45,6 +44,7 @@ from uav_land_env.sensors.detector import DetectorConfig
 from uav_land_env.sensors.geometric_tags import GeometricTagModelConfig
 from uav_land_env.sensors.navigation import SensorsConfig, check_rates
 from uav_land_env.sensors.tag_bundle import TagBundleConfig
+from uav_land_env.sensors.tag_model_file import fitted_tag_model
 from uav_land_env.sim.airframe import AirframeConfig
 from uav_land_env.sim.autopilot import AutopilotConfig
 from uav_land_env.sim.battery import BatteryConfig

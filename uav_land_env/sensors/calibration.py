@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from scipy.optimize import minimize
 
 from uav_land_env.frames import euler_to_quat, quat_to_rotation_matrix, rotation_z, wrap_angle
 from uav_land_env.sensors.camera import CameraConfig
@@ -31,12 +30,12 @@ from uav_land_env.sensors.detector import BundleDetector, DetectorConfig
 from uav_land_env.sensors.geometric_tags import GeometricTagModelConfig
 from uav_land_env.sensors.renderer import HomographyRenderer
 from uav_land_env.sensors.tag_bundle import TagBundleConfig
+from uav_land_env.sensors.tag_model_file import FITTED_MODEL_FILE, fitted_tag_model
+
+__all__ = ["FITTED_MODEL_FILE", "fit_tag_model", "fitted_tag_model", "sample_views",
+           "write_tag_model"]
 
 HEIGHT_BINS_M = (0.3, 0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0)
-FITTED_MODEL_FILE = (
-    Path(__file__).resolve().parent.parent.parent / "configs" / "perception"
-    / "geometric_tag_model.yaml"
-)
 ROOF_SIZE_M = (1.2, 0.8)
 ROOF_HEIGHT_M = 0.45
 PAD_TOP_M = ROOF_HEIGHT_M + 0.01
@@ -165,6 +164,8 @@ def _fit_logistic(edge_px: np.ndarray, detected: np.ndarray) -> tuple[float, flo
         # log(sigmoid(z)) and log(1 - sigmoid(z)), computed stably.
         return float(np.sum(np.logaddexp(0.0, -z) * detected + np.logaddexp(0.0, z) * ~detected))
 
+    from scipy.optimize import minimize  # SciPy's optimiser costs 0.5 s to import
+
     start = np.array([float(np.median(edge_px)), 0.0])
     result = minimize(negative_log_likelihood, start, method="Nelder-Mead",
                       options={"xatol": 1e-3, "fatol": 1e-6, "maxiter": 2000})
@@ -248,16 +249,3 @@ def write_tag_model(model: GeometricTagModelConfig, path: Path, header: str) -> 
     text = "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(
         data, sort_keys=False)
     Path(path).write_text(text)
-
-
-def fitted_tag_model() -> GeometricTagModelConfig:
-    """The shipped fit (``configs/perception/geometric_tag_model.yaml``), else the guesses."""
-    path = FITTED_MODEL_FILE
-    if not path.is_file():
-        installed = Path(__file__).resolve().parent.parent / "configs" / "perception"
-        path = installed / FITTED_MODEL_FILE.name
-    if not path.is_file():
-        return GeometricTagModelConfig()
-    data = yaml.safe_load(path.read_text()) or {}
-    return GeometricTagModelConfig(**{k: tuple(v) if isinstance(v, list) else v
-                                      for k, v in data.items()})
