@@ -37,11 +37,14 @@ def machine_facts() -> dict[str, Any]:
     }
 
 
-def write_results(name: str, payload: dict[str, Any], table_md: str) -> tuple[Path, Path]:
-    """Write ``results/benchmarks/<name>.json`` and ``.md``; return both paths."""
-    RESULTS_DIR.mkdir(parents=True, exist_ok=True)
-    json_path = RESULTS_DIR / f"{name}.json"
-    md_path = RESULTS_DIR / f"{name}.md"
+def write_results(name: str, payload: dict[str, Any], table_md: str,
+                  out_dir: str | Path | None = None) -> tuple[Path, Path]:
+    """Write ``<out_dir>/<name>.json`` and ``.md`` (default: the committed
+    ``results/benchmarks/``); return both paths."""
+    folder = RESULTS_DIR if out_dir is None else Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    json_path = folder / f"{name}.json"
+    md_path = folder / f"{name}.md"
     json_path.write_text(json.dumps(payload, indent=2) + "\n")
     md_path.write_text(table_md)
     return json_path, md_path
@@ -78,3 +81,11 @@ def evaluate_in_parallel(
             policy, scenario, records, seconds = future.result()
             results[(policy, scenario)] = (records, seconds)
     return results
+
+
+def add_out_argument(parser) -> None:
+    """``--out DIR``: where the JSON and Markdown go, so that a user's run does not
+    overwrite the committed results (default: results/benchmarks/)."""
+    parser.add_argument("--out", default=None,
+                        help="output folder (default: results/benchmarks/, the committed "
+                        "figures)")

@@ -26,7 +26,13 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine_facts, markdown_table, pin_to_one_core, write_results  # noqa: E402
+from _common import (  # noqa: E402
+    add_out_argument,
+    machine_facts,
+    markdown_table,
+    pin_to_one_core,
+    write_results,
+)
 
 import uav_land_env  # noqa: E402,F401
 
@@ -57,6 +63,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="env steps per round")
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds per mode")
+    add_out_argument(parser)
     args = parser.parse_args()
     if args.steps < 1 or args.rounds < 1:
         parser.error("--steps and --rounds must be positive")
@@ -116,7 +123,7 @@ def main() -> None:
         f"; {args.rounds} interleaved rounds, median; 240 Hz physics, {control_hz:g} Hz control,"
         " resets included.\n"
     )
-    json_path, md_path = write_results("env_throughput", payload, table)
+    json_path, md_path = write_results("env_throughput", payload, table, args.out)
     print(table)
     print(f"wrote {json_path} and {md_path}")
 

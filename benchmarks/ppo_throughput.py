@@ -27,7 +27,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from baselines.arguments import positive_int  # noqa: E402
-from benchmarks._common import machine_facts, markdown_table, write_results  # noqa: E402
+from benchmarks._common import (  # noqa: E402
+    add_out_argument,
+    machine_facts,
+    markdown_table,
+    write_results,
+)
 
 CONFIGS = {"state": ROOT / "configs/examples/ppo_state.yaml",
            "sensors": ROOT / "configs/examples/ppo_sensors.yaml"}
@@ -74,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="environment counts (default: 1, 2, 4)")
     parser.add_argument("--obs-mode", choices=sorted(CONFIGS), action="append",
                         help="observation modes (default: state and sensors)")
+    add_out_argument(parser)
     args = parser.parse_args(argv)
     from baselines.ppo_config import VEC_ENVS
     from baselines.train import train
@@ -106,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{facts['cpu_count']} cores). Goal: >= 1,000 env steps/s with 2 envs.\n\n"
               + table)
     write_results("ppo_throughput", {"command": command.strip(), "machine": facts,
-                                     "runs": records}, report)
+                                     "runs": records}, report, args.out)
     print(report)
     return 0
 
