@@ -3,7 +3,7 @@
 Each row ``k`` of an :class:`EpisodeLog` is the moment the policy decided action ``k``:
 the observation it saw, what it estimated (its telemetry), what it commanded, and the
 simulator truth at that instant. Truth is read here, on the evaluation side, from the
-env's physics object (``env.unwrapped._sim``); the policy never sees it. After the last
+env's truth snapshot (``env.unwrapped.truth()``); the policy never sees it. After the last
 row, ``final_drone_position_m`` and ``final_landing_point_m`` hold the truth at the end
 of the episode (the touchdown, for a landing).
 
@@ -197,20 +197,12 @@ def row_fields() -> tuple[str, ...]:
 
 
 # ---------------------------------------------------------------------- recording
-def _landing_point(sim: Any) -> np.ndarray:
-    origin, _ = sim.pad_pose()
-    return np.asarray(origin, dtype=float)
+_TRUTH_FIELDS = ("drone_position_m", "drone_velocity_mps", "rover_position_m",
+                 "rover_velocity_mps", "rover_yaw_rad", "landing_point_m")
 
 
-def _truth_row(sim: Any) -> dict[str, Any]:
-    return {
-        "drone_position_m": np.asarray(sim.drone_position_m, dtype=float),
-        "drone_velocity_mps": np.asarray(sim.drone_velocity_mps, dtype=float),
-        "rover_position_m": np.asarray(sim.rover.position_m, dtype=float),
-        "rover_velocity_mps": np.asarray(sim.rover.velocity_mps, dtype=float),
-        "rover_yaw_rad": float(sim.rover.yaw_rad),
-        "landing_point_m": _landing_point(sim),
-    }
+def _truth_row(truth: dict[str, Any]) -> dict[str, Any]:
+    return {name: truth[name] for name in _TRUTH_FIELDS}
 
 
 def _nan_if_none(value: Any, size: int) -> np.ndarray:
@@ -338,15 +330,16 @@ def run_logged_episode(
     seed = check_seed(seed)
     max_steps = check_max_steps(max_steps)
     agent, has_telemetry = _build_policy(policy, env, seed)
-    sim = env.unwrapped._sim
-    config = env.unwrapped.config
+    inner = env.unwrapped
+    config = inner.config
     rows: list[dict[str, Any]] = []
     obs, info = env.reset(seed=seed)
     terminated = truncated = False
     while not (terminated or truncated):
         if max_steps is not None and len(rows) >= max_steps:
             break
-        row = {"time_s": float(sim.time_s), **_truth_row(sim), **_observation_row(obs)}
+        truth = inner.truth()
+        row = {"time_s": truth["time_s"], **_truth_row(truth), **_observation_row(obs)}
         action, _ = agent.predict(obs, state=None, episode_start=np.array([not rows]),
                                   deterministic=True)
         telemetry = agent.history[0][-1] if has_telemetry else None
@@ -357,6 +350,7 @@ def run_logged_episode(
         obs, _, terminated, truncated, info = env.step(action)
     if on_row is not None:
         on_row(obs, None)
+    final = inner.truth()
     if terminated:
         outcome = info["outcome"]
     else:
@@ -374,8 +368,8 @@ def run_logged_episode(
         impact_speed_mps=_optional_float(info.get("impact_speed_mps")),
         control_dt_s=float(config.sim.control_dt_s),
         landing_gear_height_m=float(config.airframe.leg_length_m),
-        final_drone_position_m=np.asarray(sim.drone_position_m, dtype=float),
-        final_landing_point_m=_landing_point(sim),
+        final_drone_position_m=final["drone_position_m"],
+        final_landing_point_m=final["landing_point_m"],
         **columns,
     )
 

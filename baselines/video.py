@@ -35,7 +35,6 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines.arguments import PPO_TRUST_NOTE, check_output_file
-from baselines.mp4_writer import Mp4Writer
 from baselines.episode_log import (
     EpisodeLog,
     add_episode_arguments,
@@ -44,6 +43,7 @@ from baselines.episode_log import (
     episode_arguments,
     run_logged_episode,
 )
+from baselines.mp4_writer import Mp4Writer
 from uav_land_env.sensors.detector import BundleDetector, DetectorConfig
 
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
@@ -164,13 +164,12 @@ class _FrameComposer:
         return frame
 
 
-def _overlay_lines(sim: Any, obs: dict[str, np.ndarray], row: dict[str, Any] | None,
-                   leg_length_m: float) -> list[str]:
-    drone = np.asarray(sim.drone_position_m, dtype=float)
-    pad, _ = sim.pad_pose()
+def _overlay_lines(truth: dict[str, Any], obs: dict[str, np.ndarray],
+                   row: dict[str, Any] | None, leg_length_m: float) -> list[str]:
+    drone, pad = truth["drone_position_m"], truth["landing_point_m"]
     true_error = math.hypot(drone[0] - pad[0], drone[1] - pad[1])
     feet_above_pad = drone[2] - leg_length_m - pad[2]
-    lines = [f"t {sim.time_s:5.2f} s   phase {row['phase'] if row else '-'}",
+    lines = [f"t {truth['time_s']:5.2f} s   phase {row['phase'] if row else '-'}",
              f"altitude {drone[2]:5.2f} m   feet above pad {feet_above_pad:5.2f} m"]
     if row is not None and np.isfinite(row["horizontal_error_m"]):
         lines.append(f"error {100 * true_error:6.1f} cm true, "
@@ -225,7 +224,7 @@ def write_episode_video(
     writer: Mp4Writer | None = None
     try:
         composer = _FrameComposer(env, height_px, chase_every)
-        sim = env.unwrapped._sim
+        inner = env.unwrapped
         leg_length_m = env.unwrapped.config.airframe.leg_length_m
         frames = 0
         frame_size = (0, 0)
@@ -249,7 +248,8 @@ def write_episode_video(
 
         def on_row(obs: dict[str, np.ndarray], row: dict[str, Any] | None) -> None:
             # Frame j shows simulated time j / fps: write the frames due by now.
-            due = math.floor(sim.time_s * fps + 1e-6) + 1 - frames
+            truth = inner.truth()
+            due = math.floor(truth["time_s"] * fps + 1e-6) + 1 - frames
             if row is not None:
                 bar.update(1)
             if row is None:
@@ -258,7 +258,8 @@ def write_episode_video(
                 return
             final["row"] = row
             if due > 0:
-                write(composer.compose(obs, _overlay_lines(sim, obs, row, leg_length_m)), due)
+                write(composer.compose(obs, _overlay_lines(truth, obs, row, leg_length_m)),
+                      due)
 
         try:
             log = run_logged_episode(env, scenario, seed, policy, max_steps, on_row)
@@ -266,7 +267,8 @@ def write_episode_video(
             bar.close()
         hold = round(end_hold_s * fps)
         if final["due"] + hold > 0:
-            lines = _overlay_lines(sim, final["obs"], final.get("row"), leg_length_m)
+            lines = _overlay_lines(inner.truth(), final["obs"], final.get("row"),
+                                   leg_length_m)
             write(composer.compose(final["obs"], lines, _banner(log)), final["due"] + hold)
     finally:
         if writer is not None:

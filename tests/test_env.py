@@ -2,6 +2,7 @@
 
 import gc
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -304,7 +305,6 @@ def _episode_digest(seed: int) -> str:
 def test_same_seed_same_episode_in_another_process():
     import subprocess
     import sys
-    from pathlib import Path
 
     code = ("import sys; sys.path.insert(0, 'tests'); import test_env; "
             "print(test_env._episode_digest(11))")

@@ -575,6 +575,27 @@ class MovingPadLandingEnv(gym.Env):
         return self._state_packer.pack(
             self._state_values(position, velocity, rates, pad_origin, status))
 
+    def truth(self) -> dict[str, Any]:
+        """The simulator's truth at this step, for logging, plots and scoring (never a
+        policy input; it draws no random number): ``time_s``, ``drone_position_m``,
+        ``drone_velocity_mps`` (ENU, body centre), ``rover_position_m`` and
+        ``rover_velocity_mps`` (x, y), ``rover_yaw_rad`` and ``landing_point_m`` (the pad
+        top's centre, x, y, z). Arrays are fresh float64 copies."""
+        if self._closed or not self._has_reset:
+            raise RuntimeError("truth() needs an episode: call reset() first (on an open "
+                               "environment)")
+        sim = self._sim
+        pad_origin, _ = sim.pad_pose()
+        return {
+            "time_s": float(sim.time_s),
+            "drone_position_m": np.array(sim.drone_position_m, dtype=np.float64),
+            "drone_velocity_mps": np.array(sim.drone_velocity_mps, dtype=np.float64),
+            "rover_position_m": np.array(sim.rover.position_m, dtype=np.float64),
+            "rover_velocity_mps": np.array(sim.rover.velocity_mps, dtype=np.float64),
+            "rover_yaw_rad": float(sim.rover.yaw_rad),
+            "landing_point_m": np.array(pad_origin, dtype=np.float64),
+        }
+
     def _distance_to_landing_point(self) -> float:
         sim = self._sim
         pad_origin, _ = sim.pad_pose()

@@ -1,9 +1,11 @@
 """The physics side of the environment: world, airframe, autopilot, rover and battery.
 
 :class:`Simulation` steps them together and answers named questions about the physical
-state (``drone_state()``, ``pad_pose()``, ``contact``), in the dm_control manner: the task
+state (``drone_position_m``, ``drone_velocity_mps``, ``drone_rotation()``,
+``pad_pose()``, ``pad_offset_xy()``, ``contact``), in the dm_control manner: the task
 (``env.py``) reads these queries to build observations, rewards and terminations, and
-never touches PyBullet itself.
+never touches PyBullet itself. Code outside the environment reads the truth through
+``MovingPadLandingEnv.truth()``.
 
 The inner loop runs at the physics rate and is written with plain floats: it is the
 hot path of the whole benchmark (12 iterations per agent step at 240/20 Hz).
