@@ -102,3 +102,18 @@ def test_start_up_imports_nothing_heavy() -> None:
     # A command imports what it needs, and only that.
     assert "matplotlib" not in _modules_after(
         "from baselines.cli import build_parser\nbuild_parser('evaluate')")
+
+
+def test_sim_and_sensors_share_the_pad_geometry_without_importing_each_other() -> None:
+    """sim/ and sensors/ both read uav_land_env/pad_geometry.py; neither imports the other
+    package for the pad's shapes."""
+    sim = ROOT / "uav_land_env" / "sim"
+    sensors = ROOT / "uav_land_env" / "sensors"
+    def imports(path: Path, package: str) -> bool:
+        return bool(re.search(rf"^\s*(from|import) {re.escape(package)}\b",
+                              path.read_text(), flags=re.M))
+
+    for path in sim.glob("*.py"):
+        assert not imports(path, "uav_land_env.sensors"), path.name
+    for path in sensors.glob("*.py"):
+        assert not imports(path, "uav_land_env.sim"), path.name

@@ -48,9 +48,13 @@ import cv2
 import numpy as np
 
 from uav_land_env.frames import rotation_z
+from uav_land_env.pad_geometry import (
+    PAD_TEXTURE_PX_PER_M,
+    PAD_THICKNESS_M,
+    ROVER_CHASSIS_CLEARANCE_M,
+)
 from uav_land_env.sensors.camera import CameraConfig
-from uav_land_env.sensors.tag_bundle import PAD_TEXTURE_PX_PER_M, TagBundleConfig
-from uav_land_env.sim.world import PAD_THICKNESS_M, ROVER_CHASSIS_CLEARANCE_M
+from uav_land_env.sensors.tag_bundle import TagBundleConfig
 from uav_land_env.validation import check_int_range, check_positive, check_vector
 
 GROUND_TEXEL_M = 0.02

@@ -48,6 +48,13 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_land_env.pad_geometry import (
+    DEFAULT_ASSET_DIR,
+    PAD_MTL_FILE,
+    PAD_OBJ_FILE,
+    PAD_TEXTURE_FILE,
+    PAD_TEXTURE_PX_PER_M,
+)
 from uav_land_env.validation import check_choice, check_int_range, check_positive, check_vector
 
 #: Families supported, mapped to the OpenCV dictionary name and their number of ids.
@@ -56,12 +63,6 @@ TAG_FAMILIES: dict[str, tuple[str, int]] = {"tag36h11": ("DICT_APRILTAG_36h11", 
 MARKER_CELLS = 8
 #: Printed tag edge over black-square edge: one white cell of margin on each side.
 PRINTED_SCALE = (MARKER_CELLS + 2) / MARKER_CELLS
-#: Texture resolution of the committed asset: 8 texels per cell of the 5 cm tag.
-PAD_TEXTURE_PX_PER_M = 1280.0
-DEFAULT_ASSET_DIR = Path(__file__).resolve().parent.parent / "assets"
-PAD_TEXTURE_FILE = "pad_texture.png"
-PAD_OBJ_FILE = "pad.obj"
-PAD_MTL_FILE = "pad.mtl"
 
 # Corner offsets in units of the black-square edge, in ArUco order (see module docstring).
 _CORNER_OFFSETS = np.array([[0.5, 0.5], [0.5, -0.5], [-0.5, -0.5], [-0.5, 0.5]])

@@ -85,7 +85,7 @@ ROVER_RANGES: dict[str, tuple[float, float]] = {
     "waypoint_area_m": (1.0, 1000.0),
     "waypoint_min_turn_radius_m": (0.5, 200.0),
     "roof_size_m": (0.1, 5.0),  # each side
-    # The chassis box starts 0.15 m up (sim/world.py ROVER_CHASSIS_CLEARANCE_M).
+    # The chassis box starts 0.15 m up (pad_geometry.ROVER_CHASSIS_CLEARANCE_M).
     "roof_height_m": (0.2, 3.0),
 }
 _DRIVE, _BRAKE, _STOP = "drive", "brake", "stop"  # stop_and_go phases

@@ -19,7 +19,6 @@ import math
 import os
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 
 @contextlib.contextmanager
@@ -52,31 +51,21 @@ with _quiet_native_output():
     import pybullet as p  # noqa: E402
     from pybullet_utils.bullet_client import BulletClient  # noqa: E402
 
-from uav_land_env.sensors.tag_bundle import (  # noqa: E402
+from uav_land_env.pad_geometry import (  # noqa: E402
     DEFAULT_ASSET_DIR,
     PAD_OBJ_FILE,
     PAD_TEXTURE_FILE,
+    PAD_THICKNESS_M,
+    ROVER_CHASSIS_CLEARANCE_M,
+    RoverGeometry,
 )
 from uav_land_env.sim.airframe import AirframeConfig  # noqa: E402
 
-PAD_THICKNESS_M = 0.01
+__all__ = ["FRICTION", "PAD_THICKNESS_M", "ROVER_CHASSIS_CLEARANCE_M", "ROVER_MASS_KG",
+           "RoverGeometry", "World"]
+
 ROVER_MASS_KG = 400.0
-ROVER_CHASSIS_CLEARANCE_M = 0.15
 FRICTION = 1.0
-
-
-@dataclass(frozen=True)
-class RoverGeometry:
-    """Shapes of the rover body: roof footprint and height, pad footprint."""
-
-    roof_size_m: tuple[float, float]
-    roof_height_m: float
-    pad_size_m: tuple[float, float]
-
-    @property
-    def landing_height_m(self) -> float:
-        """Height of the pad's top surface (the landing point) above the ground."""
-        return self.roof_height_m + PAD_THICKNESS_M
 
 
 class World:
