@@ -28,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.normalization import load_statistics, trained_with_normalization, vecnormalize_path
+from baselines.numpy_actor import NumpyActor
 from baselines.ppo_config import TRAINABLE_OBS_MODES
 from baselines.training_envs import RL_EXTRA_HINT
 from uav_land_env import ENV_ID
@@ -110,7 +111,9 @@ class PPOPolicy:
     ``episode_start`` is None), normalises it with the statistics saved at training time
     (never updating them) and maps the model's action bounds onto the env's, so a model
     trained with ``action_scale="normalized"`` can drive the evaluation env's physical
-    setpoints. ``obs_mode`` is the env's observation mode the policy expects.
+    setpoints. ``obs_mode`` is the env's observation mode the policy expects. The
+    deterministic action is computed by :class:`~baselines.numpy_actor.NumpyActor` (float64
+    numpy, the same on every machine), the stochastic one by SB3.
     """
 
     def __init__(self, model, normalizer, env_action_space: gym.spaces.Box, obs_mode: str,
@@ -121,6 +124,10 @@ class PPOPolicy:
         self.path = path
         self.learner_features = learner_features
         self._first_call = True
+        try:
+            self._actor: NumpyActor | None = NumpyActor(model.policy)
+        except ValueError:  # a network it cannot copy: SB3's own predict
+            self._actor = None
         model_low, model_high = model.action_space.low, model.action_space.high
         env_low, env_high = env_action_space.low, env_action_space.high
         self._rescale = not (np.array_equal(model_low, env_low)
@@ -137,9 +144,16 @@ class PPOPolicy:
         self._first_call = False
         if self.normalizer is not None:
             observation = self.normalizer.normalize_obs(observation)
-        action, state = self.model.predict(observation, state=state,
-                                           episode_start=episode_start,
-                                           deterministic=deterministic)
+        if deterministic and state is None and self._actor is not None:
+            # float64 numpy: the same action on every machine (baselines/numpy_actor.py).
+            from stable_baselines3.common.utils import is_vectorized_observation
+
+            vectorized = is_vectorized_observation(observation, self.model.observation_space)
+            action = self._actor(observation, vectorized)
+        else:
+            action, state = self.model.predict(observation, state=state,
+                                               episode_start=episode_start,
+                                               deterministic=deterministic)
         if self._rescale:
             action = (self._env_mid + (action - self._model_mid) * self._scale).astype(np.float32)
         if self.learner_features is not None:  # the model acts in its heading frame

@@ -227,7 +227,9 @@ def test_ppo_policy_normalises_and_rescales(runs):
     action, _ = policy.predict(obs, deterministic=True)
     raw, _ = policy.model.predict(policy.normalizer.normalize_obs(obs), deterministic=True)
     high = env.action_space.high
-    np.testing.assert_allclose(action, raw * high, rtol=1e-6)  # Box(-1, 1) -> physical
+    # Box(-1, 1) -> physical; the deterministic action is the float64 numpy copy of the
+    # actor (baselines/numpy_actor.py), within float32 rounding of SB3's torch action.
+    np.testing.assert_allclose(action, raw * high, rtol=1e-5, atol=1e-6)
     assert action.dtype == np.float32 and env.action_space.contains(action)
     # The statistics are applied, not the raw observation.
     unnormalised, _ = policy.model.predict(obs, deterministic=True)
