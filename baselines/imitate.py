@@ -41,6 +41,7 @@ iteration's), ``imitate.json`` (command, settings, per-iteration history) and
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -386,6 +387,8 @@ def _write_record(out: Path, config: ImitationConfig, command: str | None, seed:
     wall = time.perf_counter() - wall_start
     record = {
         "command": command or f"imitate({config.path!r})", "config_path": config.path,
+        # The file's bytes, so that a record names its recipe even if the file moves.
+        "config_sha256": hashlib.sha256(Path(config.path).read_bytes()).hexdigest(),
         "obs_mode": config.obs_mode, "seed": seed, "iterations": iterations,
         "episodes_per_iteration": per_iteration, "labelled_env_steps": total_steps,
         "wall_time_s": wall,

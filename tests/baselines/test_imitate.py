@@ -173,13 +173,15 @@ def test_a_sensors_student_never_reads_privileged_information(tmp_path: Path, mo
 
     monkeypatch.setattr(MovingPadLandingEnv, "privileged_observation", forbidden)
     seen_keys: list[set[str]] = []
-    real_predict = __import__("stable_baselines3").PPO.predict
+    from baselines.numpy_actor import NumpyActor
 
-    def spy(self, observation, *args, **kwargs):
+    real_call = NumpyActor.__call__
+
+    def spy(self, observation, *args, **kwargs):  # what the actor network is given
         seen_keys.append(set(observation))
-        return real_predict(self, observation, *args, **kwargs)
+        return real_call(self, observation, *args, **kwargs)
 
-    monkeypatch.setattr("stable_baselines3.PPO.predict", spy)
+    monkeypatch.setattr(NumpyActor, "__call__", spy)
     # A short episode: the scenario ends it out of bounds once the drone is 12 m from the
     # rover (the untrained student would otherwise fly the whole 2 min time limit).
     scenario = _write(tmp_path, "rover:\n  speed_mps: 2.0\ntask:\n  max_rover_distance_m: 12.0\n",

@@ -3,6 +3,7 @@ on the learner observation."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import types
@@ -142,9 +143,15 @@ def test_shipped_recipes_are_one_imitation_over_the_whole_suite(agent):
     suite = set(load_suite("standard").scenarios) - NOT_YET_IN_THE_STUDENTS
     assert suite <= {c.scenario for c in config.components}
     assert set(config.selection_scenarios) == suite
-    # The shipped model is this recipe's: its record names the recipe's config.
+    # The shipped model is this recipe's: its record names the recipe's config, or (a
+    # run that read a copy of it) the recipe config's bytes.
     record = json.loads((REPO / recipe.model_dir / "imitate.json").read_text())
-    assert record["config_path"] == f"configs/ppo/{agent}/imitate.yaml"
+    recipe_config = f"configs/ppo/{agent}/imitate.yaml"
+    if record["config_path"] != recipe_config:
+        shipped = record["shipped_as"]
+        assert shipped["config_path"] == recipe_config
+        digest = hashlib.sha256((REPO / recipe_config).read_bytes()).hexdigest()
+        assert shipped["config_sha256"] == digest == record.get("config_sha256", digest)
     assert record["obs_mode"] == config.obs_mode
 
 
