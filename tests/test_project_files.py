@@ -117,3 +117,16 @@ def test_sim_and_sensors_share_the_pad_geometry_without_importing_each_other() -
         assert not imports(path, "uav_land_env.sensors"), path.name
     for path in sensors.glob("*.py"):
         assert not imports(path, "uav_land_env.sim"), path.name
+
+
+def test_the_readme_torchrl_snippet_runs_as_written() -> None:
+    import pytest
+
+    pytest.importorskip("torchrl", reason="TorchRL is in the dev extra")
+    blocks = [b for b in _python_blocks((ROOT / "README.md").read_text()) if "GymEnv" in b]
+    assert blocks, "the README lost its TorchRL snippet"
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102
+    rollout = namespace["rollout"]
+    assert rollout["next", "is_success"].dtype.is_floating_point is False
+    assert rollout.batch_size[0] >= 1
