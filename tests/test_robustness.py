@@ -5,7 +5,6 @@ Every random draw comes from a seeded generator, and every assertion message nam
 scenario, the modes and the seed, so a failure replays with ``_random_episode``.
 """
 
-import dataclasses
 import gc
 import hashlib
 import json
@@ -25,6 +24,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import uav_land_env  # noqa: F401  (registers the id)
+from baselines.config_reference import config_keys
 from uav_land_env.config import EnvConfig, available_scenarios, load_config
 from uav_land_env.env import MovingPadLandingEnv
 from uav_land_env.sim.rover import TRAJECTORY_CHOICES
@@ -210,28 +210,13 @@ def test_out_of_range_actions_fail_cleanly(action):
 
 
 # ----------------------------------------------------------------------------- 2. configs
-def _leaf_keys(cls: type, prefix: str) -> list[str]:
-    hints = typing.get_type_hints(cls)
-    keys = []
-    for f in dataclasses.fields(cls):
-        if not f.init:
-            continue
-        if dataclasses.is_dataclass(hints[f.name]):
-            keys += _leaf_keys(hints[f.name], f"{prefix}{f.name}.")
-        else:
-            keys.append(f"{prefix}{f.name}")
-    return keys
-
-
 _HINTS = typing.get_type_hints(EnvConfig)
 #: Whole sections, so fields added later are generated too (the render-only sections, which
 #: the cheap observation modes never use, are left out).
 FUZZED_SECTIONS = [s for s in ("task", "sim", "reward", "rover", "airframe", "autopilot",
                                  "battery", "camera", "sensors", "wind", "faults",
                                  "randomization") if s in _HINTS]
-FUZZED_KEYS = [
-    key for section in FUZZED_SECTIONS for key in _leaf_keys(_HINTS[section], f"{section}.")
-]
+FUZZED_KEYS = [k.key for k in config_keys() if k.key.split(".")[0] in FUZZED_SECTIONS]
 
 _junk_values = st.one_of(
     st.floats(),
