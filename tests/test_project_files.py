@@ -120,13 +120,21 @@ def test_sim_and_sensors_share_the_pad_geometry_without_importing_each_other() -
 
 
 def test_the_readme_torchrl_snippet_runs_as_written() -> None:
+    """Run in a subprocess: importing TorchRL sets process-wide state (its gym backend) that
+    must not leak into the other tests."""
+    import importlib.util
+    import subprocess
+    import sys
+
     import pytest
 
-    pytest.importorskip("torchrl", reason="TorchRL is in the dev extra")
+    if importlib.util.find_spec("torchrl") is None:
+        pytest.skip("TorchRL is in the dev extra")
     blocks = [b for b in _python_blocks((ROOT / "README.md").read_text()) if "GymEnv" in b]
     assert blocks, "the README lost its TorchRL snippet"
-    namespace: dict = {}
-    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102
-    rollout = namespace["rollout"]
-    assert rollout["next", "is_success"].dtype.is_floating_point is False
-    assert rollout.batch_size[0] >= 1
+    check = ("\nassert rollout['next', 'is_success'].dtype == __import__('torch').bool"
+             "\nassert rollout.batch_size[0] >= 1\nprint('ok')")
+    result = subprocess.run([sys.executable, "-c", blocks[0] + check], capture_output=True,
+                            text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip().endswith("ok")

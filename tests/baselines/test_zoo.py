@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -27,7 +28,10 @@ def test_the_project_reads_the_zoo_file_too(tmp_path: Path) -> None:
 
 
 def test_rl_zoo_trains_and_evaluates_from_the_shipped_file(tmp_path: Path) -> None:
-    pytest.importorskip("rl_zoo3", reason="RL Zoo is in the dev extra: pip install -e '.[dev]'")
+    # Not imported here: importing rl_zoo3 patches gymnasium's TimeLimit for the whole
+    # process (it adds info["TimeLimit.truncated"]), which would leak into later tests.
+    if importlib.util.find_spec("rl_zoo3") is None:
+        pytest.skip("RL Zoo is in the dev extra: pip install -e '.[dev]'")
     command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo",
                "--env", "MovingPadLanding-v0", "--gym-packages", "uav_land_env",
                "-conf", str(ZOO_FILE), "-n", "2048", "--eval-freq", "1024",
