@@ -138,3 +138,10 @@ def test_the_readme_torchrl_snippet_runs_as_written() -> None:
                             text=True, cwd=ROOT, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip().endswith("ok")
+
+
+def test_the_readme_states_the_test_run_time_and_parallel_option() -> None:
+    text = (ROOT / "README.md").read_text()
+    quickstart = text.split("## Quickstart", 1)[1].split("## ", 1)[0]
+    assert re.search(r"python -m pytest -q\s+# the tests: [\d.]+ min on 2 cores", quickstart)
+    assert "-n 2" in quickstart
