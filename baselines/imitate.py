@@ -180,10 +180,11 @@ class Episodes:
             by_teacher: bool, label: bool
             ) -> tuple[str, float | None, dict | None, np.ndarray, np.ndarray]:
         """One episode: (outcome, touchdown error, learner observations, teacher labels,
-        true distance of the feet to the landing point at each labelled step).
+        true distance of the feet to the landing point at each labelled step, or none when
+        the loss is not weighted).
 
-        The distance is simulator truth. It only weights the imitation loss; the student
-        never reads it."""
+        The distance is simulator truth (``env.truth()``). It only weights the imitation
+        loss; the student never reads it."""
         env = self.env(scenario, overrides)
         inner = env.unwrapped
         features = LearnerFeatures(self.config.obs_mode, inner.config.sim.control_dt_s)
@@ -192,6 +193,7 @@ class Episodes:
         labels: list[np.ndarray] = []
         distances: list[float] = []
         leg_m = inner.config.airframe.leg_length_m
+        weighted = label and self.config.near_pad_weight != 1.0
         start = True
         while True:
             raw = obs if self.config.obs_mode == "sensors" else inner.privileged_observation()
@@ -205,8 +207,11 @@ class Episodes:
                 for key, value in learner.items():
                     rows[key].append(value)
                 labels.append(world_action_to_heading(teacher_action, yaw))
-                offset = inner.privileged_observation()["relative_position_m"]
-                distances.append(math.hypot(offset[0], offset[1], offset[2] + leg_m))
+                if weighted:  # only the loss weight reads it
+                    truth = inner.truth()
+                    drone, pad = truth["drone_position_m"], truth["landing_point_m"]
+                    distances.append(math.hypot(pad[0] - drone[0], pad[1] - drone[1],
+                                                drone[2] - leg_m - pad[2]))
             action = (teacher_action if by_teacher
                       else heading_action_to_world(student.act(learner), yaw))
             obs, _, terminated, truncated, info = env.step(action)

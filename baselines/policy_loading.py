@@ -124,6 +124,9 @@ class PPOPolicy:
         self.path = path
         self.learner_features = learner_features
         self._first_call = True
+        from stable_baselines3.common.utils import is_vectorized_observation
+
+        self._is_vectorized = is_vectorized_observation
         try:
             self._actor: NumpyActor | None = NumpyActor(model.policy)
         except ValueError:  # a network it cannot copy: SB3's own predict
@@ -146,9 +149,7 @@ class PPOPolicy:
             observation = self.normalizer.normalize_obs(observation)
         if deterministic and state is None and self._actor is not None:
             # float64 numpy: the same action on every machine (baselines/numpy_actor.py).
-            from stable_baselines3.common.utils import is_vectorized_observation
-
-            vectorized = is_vectorized_observation(observation, self.model.observation_space)
+            vectorized = self._is_vectorized(observation, self.model.observation_space)
             action = self._actor(observation, vectorized)
         else:
             action, state = self.model.predict(observation, state=state,
