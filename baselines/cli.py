@@ -194,8 +194,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         "failure categories.",
     )
     p_eval.add_argument("--policy", default="reference",
-                        help="reference (the MPC pipeline, default), reference:pad_motion "
-                        "(with its opt-in pad-motion model), random, or ppo:PATH. "
+                        help="reference (the MPC pipeline, default), "
+                        "reference:constant_velocity (the seed's pad model, the shipped "
+                        "learned agents' teacher), random, or ppo:PATH. "
                         f"Warning: {PPO_TRUST_NOTE}")
     where = p_eval.add_mutually_exclusive_group()
     where.add_argument("--scenario", action="append",

@@ -39,7 +39,7 @@ from tqdm import tqdm
 import uav_land_env  # noqa: F401  (registers the env id)
 from baselines.arguments import check_file_stem
 
-POLICY_CHOICES = "reference | reference:pad_motion | random | ppo:PATH"
+POLICY_CHOICES = "reference | reference:constant_velocity | random | ppo:PATH"
 SAFE_OUTCOMES = ("landed", "aborted")
 #: Scenarios whose right end is an abort (the battery cannot last the mission): tables show
 #: their safe-end rate (landed or aborted), marked ``safe``, where others show landings.
@@ -88,20 +88,20 @@ class RandomPolicy:
 
 
 def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
-    """Build a policy from its command-line name (``reference``, ``reference:pad_motion``,
-    ``random``, ``ppo:PATH``)."""
+    """Build a policy from its command-line name: ``reference`` (the MPC pipeline with its
+    pad-motion model; ``reference:pad_motion`` is the same policy), ``reference:constant_velocity``
+    (the seed's model, the shipped learned agents' teacher), ``random`` or ``ppo:PATH``."""
     if not isinstance(spec, str):
         raise TypeError(f"policy must be a string ({POLICY_CHOICES}), got {spec!r}")
-    if spec == "reference":
+    if spec in ("reference", "reference:pad_motion"):
         from controllers import ReferencePolicy
 
         return ReferencePolicy.for_env(env)
-    if spec == "reference:pad_motion":
-        # The opt-in pad-motion model (turn and autopilot-lag prediction, velocity gate).
+    if spec == "reference:constant_velocity":
         from controllers import ReferencePolicy
         from controllers.reference_policy import ReferencePolicyConfig
 
-        return ReferencePolicy.for_env(env, ReferencePolicyConfig.with_pad_motion_model())
+        return ReferencePolicy.for_env(env, ReferencePolicyConfig.constant_velocity_model())
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec.startswith("ppo:"):

@@ -157,11 +157,8 @@ class Episodes:
     """Flies seeded episodes of mixture components and selection scenarios."""
 
     def __init__(self, config: ImitationConfig) -> None:
-        from controllers import ReferencePolicy
-
         self.config = config
         self._envs: dict[tuple[str, str], gym.Env] = {}
-        self._teacher_class = ReferencePolicy
         self.teacher = None
 
     def env(self, scenario: str, overrides: dict[str, Any]) -> gym.Env:
@@ -173,7 +170,11 @@ class Episodes:
                                        overrides=overrides or None,
                                        max_episode_steps=self.config.max_episode_steps)
             if self.teacher is None:
-                self.teacher = self._teacher_class.for_env(self._envs[key])
+                from baselines.evaluate import make_policy
+
+                # The recipe's teacher by its policy name (a recipe pins the one its
+                # shipped model learned from).
+                self.teacher = make_policy(self.config.teacher, self._envs[key])
         return self._envs[key]
 
     def fly(self, scenario: str, overrides: dict[str, Any], seed: int, student: Student,

@@ -6,6 +6,8 @@ policy (:mod:`baselines.imitate`). Its sections::
     obs_mode: sensors              # the student's raw observation mode (it sees the
                                    # frame-invariant learner observation built from it)
     tag_source: geometric
+    teacher: reference             # reference, or reference:constant_velocity (the seed's
+                                   # pad model, which the shipped students learned from)
     student:                       # the SB3 PPO network the student is (so that
       net_arch: [256, 256]         # `uav-land train --init-model` fine-tunes it)
       activation_fn: Tanh
@@ -49,7 +51,10 @@ import yaml
 from uav_land_env import load_config
 from uav_land_env.wrappers import LEARNER_LAYOUTS
 
-_SECTIONS = {"obs_mode", "tag_source", "student", "dagger", "curriculum", "selection",
+#: Teachers a recipe may name: the reference policy's command-line names.
+TEACHERS = ("reference", "reference:constant_velocity")
+
+_SECTIONS = {"obs_mode", "tag_source", "teacher", "student", "dagger", "curriculum", "selection",
              "description"}
 _STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma"}
 _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
@@ -79,6 +84,7 @@ class ImitationConfig:
     path: str
     obs_mode: str
     tag_source: str
+    teacher: str
     net_arch: tuple[int, ...]
     activation_fn: str
     log_std_init: float
@@ -142,6 +148,10 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
     if obs_mode not in LEARNER_LAYOUTS:
         raise ValueError(f"{path}: obs_mode must be one of {sorted(LEARNER_LAYOUTS)}, got "
                          f"{obs_mode!r}")
+    teacher = top.get("teacher", "reference")
+    if teacher not in TEACHERS:
+        raise ValueError(f"{path}: teacher must be one of {', '.join(TEACHERS)}, got "
+                         f"{teacher!r}")
     tag_source = top.get("tag_source", "geometric")
     if tag_source not in ("geometric", "render"):
         raise ValueError(f"{path}: tag_source must be 'geometric' or 'render', got "
@@ -210,7 +220,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         except (ValueError, TypeError) as error:
             raise ValueError(f"{path}: selection.scenarios: {error}") from None
     return ImitationConfig(
-        path=str(path), obs_mode=obs_mode, tag_source=tag_source,
+        path=str(path), obs_mode=obs_mode, tag_source=tag_source, teacher=teacher,
         net_arch=tuple(net_arch), activation_fn=activation,
         log_std_init=_number(f"{path}: student.log_std_init",
                              student.get("log_std_init", -2.3), -10.0, 2.0),

@@ -304,7 +304,7 @@ def record_video(
         height_px: frame height; each panel is scaled to it (480: a 1280x480 frame).
         end_hold_s: how long the last frame, with the outcome, is held.
         policy: ``reference`` (default; the overlay shows its phase and estimates),
-            ``reference:pad_motion``, ``random`` or ``ppo:PATH`` of an agent that reads the
+            ``reference:constant_velocity``, ``random`` or ``ppo:PATH`` of an agent that reads the
             ``sensors`` observation (the video's camera env carries it).
 
     Returns:
@@ -334,8 +334,8 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=int, default=480,
                         help="frame height in pixels (default: 480)")
     parser.add_argument("--policy", default="reference",
-                        help="reference (default), reference:pad_motion, random, or ppo:PATH "
-                        f"of an agent on sensors observations. Warning: {PPO_TRUST_NOTE}")
+                        help="reference (default), reference:constant_velocity, random, or "
+                        f"ppo:PATH of an agent on sensors observations. Warning: {PPO_TRUST_NOTE}")
     parser.add_argument("--no-progress", action="store_true",
                         help="no progress bar")
 

@@ -39,14 +39,13 @@ GATE_HEIGHT_M = 0.5
 
 
 def policy_config(variant: str, velocity_lag_s: float | None = None) -> ReferencePolicyConfig:
-    """The pad-motion model (``new``, ``ReferencePolicyConfig.with_pad_motion_model()``),
-    or the default policy (``old``): the seed's MPC model and the touchdown gate on position
-    alone. ``model`` is the new MPC model with the
-    old gate.
+    """The reference policy's default, the pad-motion model (``new``), or the seed's
+    constant-velocity model (``old``, ``ReferencePolicyConfig.constant_velocity_model()``).
+    ``model`` is the new model with the touchdown gate on position alone.
 
     ``velocity_lag_s`` replaces the new model's lag (for sensitivity runs).
     """
-    config = ReferencePolicyConfig.with_pad_motion_model()
+    config = ReferencePolicyConfig()
     if variant in ("new", "model"):
         if velocity_lag_s is not None:
             config = replace(config, mpc=replace(config.mpc, velocity_lag_s=velocity_lag_s))
@@ -54,9 +53,7 @@ def policy_config(variant: str, velocity_lag_s: float | None = None) -> Referenc
             config = replace(config, touchdown_velocity_gate=False)
         return config
     if variant == "old":
-        # tau = 0 and a straight-line pad: the seed's model, which the new one contains.
-        return replace(config, mpc=replace(config.mpc, velocity_lag_s=0.0),
-                       predict_pad_turn=False, touchdown_velocity_gate=False)
+        return ReferencePolicyConfig.constant_velocity_model()
     raise ValueError(f"variant must be 'new', 'model' or 'old', got {variant!r}")
 
 

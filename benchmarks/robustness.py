@@ -11,7 +11,8 @@ to a low battery), and the failures by category. Goal: in every fault scenario a
 
 ``--only POLICY`` (repeatable, one of the ``--policy`` values) evaluates just those; the
 other policies' rows are read from the JSON of an earlier run with the same episodes and
-scenarios, and the report names each row's commit.
+scenarios, and the report names each row's commit. Sections below the table that other
+benchmarks wrote (``## Fuzzing``, ``## Fresh seeds``) are kept.
 """
 
 from __future__ import annotations
@@ -109,6 +110,13 @@ def main(argv: list[str] | None = None) -> int:
         "landed there) and none `crashed`.\n\n" + table
     )
     out.parent.mkdir(parents=True, exist_ok=True)
+    if out.is_file():
+        # Other benchmarks (fuzz.py, fresh_seeds.py) keep sections ("## ...") below the
+        # table: carry them over.
+        earlier_text = out.read_text()
+        kept = earlier_text.find("\n## ")
+        if kept >= 0:
+            report = report.rstrip("\n") + "\n" + earlier_text[kept:]
     out.write_text(report)
     payload = {"command": command.strip(), "machine": facts, "wall_time_s": elapsed,
                "summaries": summaries}

@@ -62,6 +62,7 @@ class Calibration:
         hfov_rad, image_width_px, image_height_px: camera intrinsics.
         camera_below_body_m: camera mount offset below the body centre.
         landing_gear_height_m: body-centre height above a surface when the feet touch it.
+        landing_gear_offset_m: (x, y) of the feet from the body centre, forward and left.
         max_horizontal_speed_mps, max_up_speed_mps, max_yaw_rate_radps: autopilot limits.
         printed_tag_half_sizes_m: half the printed edge of each bundle tag (tag layout).
     """
@@ -76,6 +77,7 @@ class Calibration:
     max_up_speed_mps: float
     max_yaw_rate_radps: float
     printed_tag_half_sizes_m: tuple[float, ...] = (0.25, 0.09375, 0.03125)
+    landing_gear_offset_m: tuple[float, float] = (0.14, 0.14)
 
     @classmethod
     def from_config(cls, config: Any) -> Calibration:
@@ -93,6 +95,7 @@ class Calibration:
             printed_tag_half_sizes_m=tuple(
                 float(size) / 2.0 for size in config.bundle.printed_sizes_m
             ),
+            landing_gear_offset_m=tuple(float(v) for v in config.airframe.leg_offset_m),
         )
 
     @property
@@ -102,11 +105,25 @@ class Calibration:
 
 @dataclass(frozen=True)
 class ReferencePolicyConfig:
-    """Parameters of every part of the reference policy."""
+    """Parameters of every part of the reference policy.
+
+    The defaults are the pad-motion model: the MPC predicts the pad on a coordinated turn
+    at the rover's IMU yaw rate and, while the rover turns, the drone with the autopilot's
+    identified velocity lag; the touchdown gate also watches the relative velocity; the
+    landing gear is regulated onto the pad at the drone's attitude. The seed's model (the
+    pad at constant velocity, an instant velocity response, the position gate alone and
+    the body centre) is :meth:`constant_velocity_model`, the teacher of the shipped
+    learned agents.
+    """
 
     mission: MissionConfig = field(default_factory=MissionConfig)
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
-    mpc: MpcConfig = field(default_factory=MpcConfig)
+    # The autopilot's identified velocity lag (used while the rover turns, see
+    # lag_model_min_turn_rate_radps), and the MPC's per-axis bound at the autopilot's
+    # 12 m/s horizontal limit: chasing a 10 m/s pad, a 10 m/s bound left no speed to close
+    # a gap behind it.
+    mpc: MpcConfig = field(default_factory=lambda: MpcConfig(
+        velocity_lag_s=IDENTIFIED_VELOCITY_LAG_S, max_speed_mps=12.0))
     rover_ekf: RoverEkfConfig = field(default_factory=RoverEkfConfig)
     # The white-noise-acceleration model, not the reference's position-heavy Q: the
     # reference filter learns the rover's velocity over ~10 s, and every cm/s of lag in the
@@ -130,33 +147,48 @@ class ReferencePolicyConfig:
     odometry_variance_m2ps2: float | None = 0.1
     # The MPC predicts the pad on a coordinated turn at the rover's IMU yaw rate; False
     # predicts a straight line (the seed's constant velocity).
-    predict_pad_turn: bool = False
+    predict_pad_turn: bool = True
     # The touchdown gate also on the relative velocity (from the vision fixes), and the
     # abort of a committed touchdown that drifts; False: the position gate alone.
-    touchdown_velocity_gate: bool = False
+    touchdown_velocity_gate: bool = True
     # With mpc.velocity_lag_s > 0: the lag model only while the rover turns at least this
     # fast (IMU yaw rate), the lag-free MPC otherwise. The lag's lead is what holds a fast
     # turn's offset at zero, but on straight drives (10 m/s) and the figure-8's
     # straight stretches the lag model made touchdown errors worse (6 -> 19 cm, 3 -> 6 cm
     # over 10 seeds each); 0 uses the lag model everywhere.
-    lag_model_min_turn_rate_radps: float = 0.0
+    lag_model_min_turn_rate_radps: float = 0.25
+    # The landing gear's geometry under tilt. A drone that leans (into wind, or against
+    # drag at speed) carries its feet off the body's vertical: their centre is displaced
+    # by about ``landing_gear_height * sin(tilt)``, and the lowest foot hangs lower than
+    # a level drone's. True regulates the gear's centre onto the pad (at contact the
+    # drone levels about its feet, so the body ends above where they touched) and holds
+    # the funnel's gate height for the lowest foot (a 30 deg lean at 10 m/s put a rear
+    # foot on the roof while the body held the level gate height, and tipped the drone).
+    # False: the body centre and a level gear (the seed's).
+    tilt_aware_gear: bool = True
     relative_velocity: RelativeVelocityConfig = field(default_factory=RelativeVelocityConfig)
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
     @classmethod
     def with_pad_motion_model(cls, **changes: Any) -> ReferencePolicyConfig:
-        """The pad-motion model: the MPC predicts the drone with the autopilot's identified
-        velocity lag and the pad on a coordinated turn at the rover's IMU yaw rate, and
-        the touchdown gate watches the relative velocity too (it lands fast circles the
-        default cannot). Off by default for now: the shipped learned agents were trained
-        from the default policy, and switching it changes the reference figures."""
-        base = cls(predict_pad_turn=True, touchdown_velocity_gate=True,
-                   mpc=MpcConfig(velocity_lag_s=IDENTIFIED_VELOCITY_LAG_S),
-                   lag_model_min_turn_rate_radps=0.25)
+        """The pad-motion model, which is the default (``cls(**changes)``); kept as a name
+        for scripts written while it was opt-in."""
+        return cls(**changes)
+
+    @classmethod
+    def constant_velocity_model(cls, **changes: Any) -> ReferencePolicyConfig:
+        """The seed's model, the default before the pad-motion model: the MPC holds the
+        pad at constant velocity and the drone at its commanded velocity (10 m/s bound),
+        the touchdown gate checks the position alone and the body centre is regulated.
+        The shipped learned agents were distilled from it (``--policy
+        reference:constant_velocity``). It cannot land a pad turning at 1.5 m/s^2 and
+        tips the drone on a 10 m/s pad."""
+        base = cls(mpc=MpcConfig(), predict_pad_turn=False, touchdown_velocity_gate=False,
+                   lag_model_min_turn_rate_radps=0.0, tilt_aware_gear=False)
         return replace(base, **changes)
 
     def __post_init__(self) -> None:
-        for name in ("predict_pad_turn", "touchdown_velocity_gate"):
+        for name in ("predict_pad_turn", "touchdown_velocity_gate", "tilt_aware_gear"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
         rate = self.lag_model_min_turn_rate_radps
@@ -215,6 +247,23 @@ class ReferencePilot:
         fitting = [h for h in self.calibration.printed_tag_half_sizes_m
                    if h <= 0.5 * footprint_half_m]
         return max(fitting) if fitting else min(self.calibration.printed_tag_half_sizes_m)
+
+    def _gear_under_tilt_m(self, quaternion_xyzw: np.ndarray) -> tuple[np.ndarray, float]:
+        """The landing gear at the drone's attitude: ``(centre_offset_xy, foot_drop)``.
+
+        The feet sit at ``(+-a, +-b, -L)`` in the body frame (``landing_gear_offset_m``,
+        ``landing_gear_height_m``). Their centre, ``-L`` along the body's z axis ``z_b``, is
+        ``-L (z_b,x, z_b,y)`` off the body centre horizontally. The lowest foot is
+        ``L r_zz + a |r_zx| + b |r_zy|`` below it (``r_z*``: the world-z row of the body
+        rotation), which is ``foot_drop`` more than a level drone's ``L``.
+        """
+        x, y, z, w = (float(q) for q in quaternion_xyzw)
+        length = self.calibration.landing_gear_height_m
+        a, b = self.calibration.landing_gear_offset_m
+        centre = np.array([-length * 2.0 * (x * z + w * y), -length * 2.0 * (y * z - w * x)])
+        r_zx, r_zy, r_zz = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+        drop = length * r_zz + a * abs(r_zx) + b * abs(r_zy) - length
+        return centre, max(drop, 0.0)
 
     # ------------------------------------------------------------------ one step
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -280,6 +329,13 @@ class ReferencePilot:
                 # filter's position lags by decimetres (R = 0.4 m^2), the offset does not.
                 relative = self.relative_m + (drone_velocity[:2] - tag_velocity) * dt
         self.relative_m = relative if (seen_now or self.relative_m is not None) else None
+        # The height that the gate laws compare with the landing-gear height: the lowest
+        # foot's, expressed as the body height a level drone would have.
+        gear_height = height
+        if self.config.tilt_aware_gear:
+            gear_offset_xy, foot_drop = self._gear_under_tilt_m(obs["drone_quaternion_xyzw"])
+            relative = relative + gear_offset_xy
+            gear_height = height - foot_drop
 
         # ---- footprint and funnel
         camera_height = max(height - cal.camera_below_body_m, 0.0)
@@ -318,17 +374,18 @@ class ReferencePilot:
         relative_speed = float(np.hypot(*relative_velocity))
         gate_on_velocity = self.config.touchdown_velocity_gate
         c.touchdown_ready = fresh and touchdown_ready(
-            g, error, height, *((relative_velocity, relative) if gate_on_velocity else ()))
+            g, error, gear_height, *((relative_velocity, relative) if gate_on_velocity else ()))
         # Revoke only clearly above the pad: the dead-reckoned height is good to a few cm,
         # and a drone already on the pad must not climb off it.
-        clear_of_pad = height > g.touchdown_height_m + self.config.touchdown_revoke_height_margin_m
+        clear_of_pad = (gear_height
+                        > g.touchdown_height_m + self.config.touchdown_revoke_height_margin_m)
         # A commitment is also revoked when it drifts: the error or the relative speed grew
         # past the abort thresholds (above the gate's, so noise does not flip it back).
         # A fresh detection measures the height to millimetres, so down to the contact
         # margin the feet are known to be clear: the abort has the whole committed descent
         # from the gate, not just the first few centimetres of it.
         drifting = (gate_on_velocity and c.touchdown and touchdown_abort(g, error, relative_speed)
-                    and (clear_of_pad or (fresh and height > g.touchdown_height_m
+                    and (clear_of_pad or (fresh and gear_height > g.touchdown_height_m
                                           + g.contact_margin_m)))
         c.touchdown_lost = drifting or (tag_age_s > self.config.touchdown_loss_timeout_s
                                         and clear_of_pad)
@@ -374,7 +431,7 @@ class ReferencePilot:
             elif phase == "descend" and not recently_seen:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
-                vz, descending = descent_velocity_mps(g, aim_error, height)
+                vz, descending = descent_velocity_mps(g, aim_error, gear_height)
             elif height > g.touchdown_height_m + g.contact_margin_m or not recently_seen:
                 # Press only on a contact that vision confirms; a dead-reckoned height
                 # says nothing about whether the pad is still under the feet.

@@ -257,9 +257,11 @@ class MovingPadLandingEnv(gym.Env):
         )
         duration_s = max_steps * cfg.sim.control_dt_s + 5.0
         sim = self._sim
-        # Wind and randomisation draw from child generators of their own: switching them on
-        # does not shift any other random draw of the episode.
-        wind_rng, randomization_rng = _child_generators(rng, 2)
+        # Wind, randomisation, the camera and the geometric tag sensor draw from child
+        # generators of their own: switching one on, or choosing another observation mode
+        # or tag source, does not shift any other random draw of the episode (an rgb or a
+        # render-tag episode meets the same GPS, odometry and wind as a sensors one).
+        wind_rng, randomization_rng, self._camera_rng, self._tag_rng = _child_generators(rng, 4)
         randomization = self._randomize(randomization_rng)
         sim.reset_rover(rng, duration_s, self._episode_config.rover)
         yaw = task.drone_start_yaw_rad + task.drone_start_yaw_jitter_rad * rng.uniform(-1, 1)
@@ -284,7 +286,7 @@ class MovingPadLandingEnv(gym.Env):
         self._rover_sensors.reset(rng, 0.0)
         self._tag_sensor.reset()
         if self._camera is not None:
-            self._camera.reset(rng)
+            self._camera.reset(self._camera_rng)
         self._previous_action = np.zeros(4, dtype=np.float32)
         if airborne:
             self._previous_action[:2] = velocity[:2]
@@ -489,7 +491,7 @@ class MovingPadLandingEnv(gym.Env):
         image = None
         if self._camera is not None:
             image = self._camera.capture(
-                rng, position, rotation_true, velocity, rates, sim.rover.position_m,
+                self._camera_rng, position, rotation_true, velocity, rates, sim.rover.position_m,
                 sim.rover.yaw_rad, sim.rover.velocity_mps, float(pad_origin[2]),
             )
         frame = FRAME_OK
@@ -503,8 +505,8 @@ class MovingPadLandingEnv(gym.Env):
             tag_block = self._camera.measure(sim.time_s, image, est_position, est_rotation)
         else:
             tag_block = self._tag_sensor.measure(
-                sim.time_s, rng, position, rotation_true, est_rotation, pad_origin, pad_rotation,
-                occluded=frame != FRAME_OK,
+                sim.time_s, self._tag_rng, position, rotation_true, est_rotation, pad_origin,
+                pad_rotation, occluded=frame != FRAME_OK,
             )
         self._last_tag_block = tag_block
         status = self._status()

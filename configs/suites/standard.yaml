@@ -3,8 +3,8 @@ description: >
   (seeds 0, 1, 2, ...): the reference system's straight drive, the same drive
   started from any bearing around home, faster and curved rover
   paths, stop-and-go, fully random drives, the disturbance and fault scenarios, and the
-  envelope: a fast tight circle, the MBZIRC figure-8 speed, a 10 m/s chase and gusts at
-  touchdown.
+  envelope: a fast tight circle, the MBZIRC figure-8 speed, a 10 m/s chase, gusts at
+  touchdown and a figure-8 in gusty wind.
   `uav-land evaluate --suite standard --episodes 100`.
 scenarios:
   - seed_straight
@@ -25,3 +25,4 @@ scenarios:
   - figure8_fast
   - straight_10
   - gusty_touchdown
+  - figure8_windy

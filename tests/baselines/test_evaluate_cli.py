@@ -40,17 +40,22 @@ def test_reference_and_random_share_the_protocol():
     assert summary["success_rate_wilson95"] == pytest.approx(list(wilson_interval(2, 2)))
 
 
-def test_the_pad_motion_reference_is_a_policy_name():
+def test_reference_policy_names():
     import gymnasium as gym
 
     from baselines.evaluate import make_policy
 
     env = gym.make("MovingPadLanding-v0", scenario="seed_straight")
     try:
-        policy = make_policy("reference:pad_motion", env)
-        assert policy.config.predict_pad_turn and policy.config.touchdown_velocity_gate
-        assert not make_policy("reference", env).config.predict_pad_turn
-        with pytest.raises(ValueError, match="reference:pad_motion"):
+        default = make_policy("reference", env).config
+        assert default.predict_pad_turn and default.touchdown_velocity_gate
+        assert default.tilt_aware_gear
+        # The name it had while it was opt-in is the same policy.
+        assert make_policy("reference:pad_motion", env).config == default
+        seed = make_policy("reference:constant_velocity", env).config
+        assert not (seed.predict_pad_turn or seed.touchdown_velocity_gate or seed.tilt_aware_gear)
+        assert seed.mpc.velocity_lag_s == 0.0
+        with pytest.raises(ValueError, match="reference:constant_velocity"):
             make_policy("reference:fast", env)
     finally:
         env.close()

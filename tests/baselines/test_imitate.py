@@ -136,6 +136,9 @@ def test_practice_goes_where_the_student_fails() -> None:
     (TINY.format(obs_mode="sensors").replace("[1.0, 0.0]", "[1.5]"),
      r"teacher_share\[0\]"),
     ("obs_mode: sensors\n: [\n", "not valid YAML"),
+    (TINY.format(obs_mode="sensors").replace("obs_mode: sensors", "obs_mode: sensors\n"
+                                             "teacher: reference:fast"),
+     "teacher must be one of reference, reference:constant_velocity"),
 ])
 def test_bad_configs_name_the_problem(tmp_path: Path, text: str, message: str) -> None:
     if "state" in text and "norm_obs_keys" in message:
@@ -191,3 +194,17 @@ def test_a_sensors_student_never_reads_privileged_information(tmp_path: Path, mo
     assert all(keys == set(LEARNER_LAYOUTS["sensors"]) for keys in seen_keys)
     assert not set(LEARNER_LAYOUTS["sensors"]) & {"pad_offset_m", "relative_position_m",
                                                   "rover_position_m"}
+
+
+def test_the_teacher_is_the_recipes(tmp_path: Path) -> None:
+    from baselines.imitate import Episodes
+
+    default = load_imitation_config(_write(tmp_path, TINY.format(obs_mode="sensors")))
+    assert default.teacher == "reference"
+    pinned = load_imitation_config(_write(tmp_path, TINY.format(obs_mode="sensors").replace(
+        "obs_mode: sensors", "obs_mode: sensors\nteacher: reference:constant_velocity")))
+    episodes = Episodes(pinned)
+    episodes.env("seed_straight", {})
+    assert not episodes.teacher.config.predict_pad_turn  # the seed's pad model
+    for env in episodes._envs.values():
+        env.close()

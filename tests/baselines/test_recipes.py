@@ -124,7 +124,8 @@ def test_bad_bases_are_named(tmp_path, text, match):
 
 # ----------------------------------------------------------------------------- shipped recipes
 #: Standard-suite scenarios the shipped students' recipes do not train or select on yet.
-NOT_YET_IN_THE_STUDENTS = {"circle_fast", "figure8_fast", "straight_10", "gusty_touchdown"}
+NOT_YET_IN_THE_STUDENTS = {"circle_fast", "figure8_fast", "straight_10", "gusty_touchdown",
+                           "figure8_windy"}
 
 @pytest.mark.parametrize("agent", ["ppo_state", "ppo_sensors"])
 def test_shipped_recipes_are_one_imitation_over_the_whole_suite(agent):

@@ -380,10 +380,10 @@ def test_the_lag_model_is_left_out_on_a_straight_drive(env: gym.Env) -> None:
         lag_model_min_turn_rate_radps=0.0)).straight_mpc is None
 
 
-def test_the_default_gives_the_mpc_a_straight_line(env: gym.Env) -> None:
-    assert not ReferencePolicyConfig().predict_pad_turn
-    assert ReferencePolicyConfig.with_pad_motion_model().predict_pad_turn
-    policy = ReferencePolicy.for_env(env)
+def test_the_constant_velocity_model_gives_the_mpc_a_straight_line(env: gym.Env) -> None:
+    assert ReferencePolicyConfig().predict_pad_turn
+    assert not ReferencePolicyConfig.constant_velocity_model().predict_pad_turn
+    policy = ReferencePolicy.for_env(env, ReferencePolicyConfig.constant_velocity_model())
     obs, _ = env.reset(seed=0)
     policy.predict(obs, episode_start=True)
     rates: list[float] = []
@@ -399,6 +399,35 @@ def test_the_default_gives_the_mpc_a_straight_line(env: gym.Env) -> None:
     assert rates and set(rates) == {0.0}
     with pytest.raises(TypeError, match="predict_pad_turn"):
         ReferencePolicyConfig(predict_pad_turn=1)  # type: ignore[arg-type]
+
+
+def test_the_landing_gear_under_tilt_in_closed_form(env: gym.Env) -> None:
+    policy = ReferencePolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    policy.predict(obs, episode_start=True)
+    pilot = policy.pilots[0]
+    length = pilot.calibration.landing_gear_height_m
+    a, b = pilot.calibration.landing_gear_offset_m
+    centre, drop = pilot._gear_under_tilt_m(np.array([0.0, 0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(centre, 0.0, atol=1e-15)
+    assert drop == 0.0
+    # Nose down by theta about the body y axis (ENU/FLU): the body z axis leans to +x by
+    # sin(theta), so the gear's centre sits -L sin(theta) behind the body centre, and the
+    # front feet hang a sin(theta) lower while the whole gear rises L (1 - cos(theta)).
+    theta = 0.3
+    q = np.array([0.0, np.sin(theta / 2), 0.0, np.cos(theta / 2)])
+    centre, drop = pilot._gear_under_tilt_m(q)
+    np.testing.assert_allclose(centre, [-length * np.sin(theta), 0.0], atol=1e-12)
+    assert drop == pytest.approx(length * np.cos(theta) + a * np.sin(theta) - length)
+    # Yawed by 90 deg as well: the same lean turns with the body.
+    yaw = np.array([0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
+    x1, y1, z1, w1 = yaw
+    x2, y2, z2, w2 = q
+    yawed = np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                      w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
+    centre, drop_yawed = pilot._gear_under_tilt_m(yawed)
+    np.testing.assert_allclose(centre, [0.0, -length * np.sin(theta)], atol=1e-12)
+    assert drop_yawed == pytest.approx(length * np.cos(theta) + b * np.sin(theta) - length)
 
 
 # -- slow: full landings -------------------------------------------------------------------

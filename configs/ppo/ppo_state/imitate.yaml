@@ -7,6 +7,10 @@ description: >
   low-battery starts that must end in an abort.
 obs_mode: state
 tag_source: geometric
+# The teacher this shipped model learned from: the seed's constant-velocity pad model,
+# the reference policy's default when it was trained (the default is now the pad-motion
+# model).
+teacher: reference:constant_velocity
 student:
   net_arch: [256, 256]
   activation_fn: Tanh
