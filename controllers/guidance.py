@@ -54,6 +54,8 @@ class GuidanceConfig:
       and the abort of a committed touchdown that drifts (see :func:`touchdown_ready` and
       :func:`touchdown_abort`). The abort thresholds sit above the gate's, so that a
       commitment made at the gate is not revoked by the noise of the next measurement.
+    * ``gate_approach_gain_per_s``, ``gate_approach_min_mps``: the descent slows into the
+      touchdown gate height (``min_mps + gain (h - h_gate)``); 0 gain arrives at full rate.
     * ``correction_speed_*``, ``reacquire_climb_mps``, ``contact_press_speed_mps``: a
       correction-speed cap near the pad, a climb to re-acquire a lost tag, and pressing the
       feet on the pad after contact (the seed's PX4 LAND + disarm did the latter).
@@ -90,6 +92,8 @@ class GuidanceConfig:
     correction_speed_per_m: float = 0.6
     home_landing_radius_m: float = 0.5
     home_descent_mps: float = 0.7
+    gate_approach_gain_per_s: float = 2.0
+    gate_approach_min_mps: float = 0.05
 
     def __post_init__(self) -> None:
         check_range("guidance.target_altitude_m", self.target_altitude_m, 1.0, 25.0)
@@ -102,7 +106,8 @@ class GuidanceConfig:
                      "touchdown_abort_error_m", "touchdown_abort_relative_speed_mps"):
             check_positive(f"guidance.{name}", getattr(self, name))
         for name in ("chase_prediction_max_s", "touchdown_height_margin_m", "lookahead_gain",
-                     "correction_speed_per_m", "descent_rate_per_m",
+                     "correction_speed_per_m", "descent_rate_per_m", "gate_approach_gain_per_s",
+                     "gate_approach_min_mps",
                      "funnel_slope", "yaw_rate_limit_radps", "yaw_moving_speed_mps"):
             check_range(f"guidance.{name}", getattr(self, name), 0.0, 100.0)
         check_range("guidance.max_descent_rate_mps", self.max_descent_rate_mps, 0.0, 10.0)
@@ -185,6 +190,12 @@ def descent_velocity_mps(
     # Faster high up where the funnel is wide, never slower than descent_rate_mps.
     faster = config.descent_rate_mps + config.descent_rate_per_m * max(height_m - gate_m, 0.0)
     rate = max(config.descent_rate_mps, min(faster, config.max_descent_rate_mps))
+    if config.gate_approach_gain_per_s > 0.0:
+        # Slow down into the gate: arriving at full rate, the autopilot's vertical lag
+        # overshot it by several centimetres, enough for a leaning drone's lowest foot
+        # to touch the pad before the touchdown was committed (and tip the drone).
+        rate = min(rate, config.gate_approach_min_mps
+                   + config.gate_approach_gain_per_s * max(height_m - gate_m, 0.0))
     descend = -rate if inside else 0.0
     # Near the gate, hold it (climbing back if the descent overshot it); the feet must not
     # brush the pad before the touchdown is committed.

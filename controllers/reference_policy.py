@@ -140,6 +140,9 @@ class ReferencePolicyConfig:
     touchdown_loss_timeout_s: float = 0.3
     touchdown_commit_max_age_s: float = 0.1
     touchdown_revoke_height_margin_m: float = 0.08
+    # A committed touchdown whose offset exceeds this is abandoned at any height (the pad
+    # top is 0.6 m across; the feet are 0.28 m apart).
+    touchdown_off_pad_error_m: float = 0.2
     # Wheel odometry into the tag filter while the tag is out of view (variance, or None
     # for never). Fused while the tag is seen too, its 0.3 m/s noise made the feed-forward
     # jitter (seed_straight median 0.8 -> 3 cm); fused only without vision it keeps the
@@ -166,6 +169,9 @@ class ReferencePolicyConfig:
     # foot on the roof while the body held the level gate height, and tipped the drone).
     # False: the body centre and a level gear (the seed's).
     tilt_aware_gear: bool = True
+    # With the tilt-aware gear: with a foot on the pad and the drone leaning more than
+    # this, the touchdown flies the pad's motion without correcting the offset.
+    contact_correction_max_tilt_rad: float = 0.35
     relative_velocity: RelativeVelocityConfig = field(default_factory=RelativeVelocityConfig)
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
@@ -180,17 +186,24 @@ class ReferencePolicyConfig:
         """The seed's model, the default before the pad-motion model: the MPC holds the
         pad at constant velocity and the drone at its commanded velocity (10 m/s bound),
         the touchdown gate checks the position alone and the body centre is regulated.
-        The shipped learned agents were distilled from it (``--policy
-        reference:constant_velocity``). It cannot land a pad turning at 1.5 m/s^2 and
-        tips the drone on a 10 m/s pad."""
+        The descent arrives at the gate height at full rate. The shipped learned agents
+        were distilled from it (``--policy reference:constant_velocity``). It cannot land a
+        pad turning at 1.5 m/s^2 and tips the drone on a 10 m/s pad."""
         base = cls(mpc=MpcConfig(), predict_pad_turn=False, touchdown_velocity_gate=False,
-                   lag_model_min_turn_rate_radps=0.0, tilt_aware_gear=False)
+                   lag_model_min_turn_rate_radps=0.0, tilt_aware_gear=False,
+                   guidance=GuidanceConfig(gate_approach_gain_per_s=0.0))
         return replace(base, **changes)
 
     def __post_init__(self) -> None:
         for name in ("predict_pad_turn", "touchdown_velocity_gate", "tilt_aware_gear"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        for name, high in (("contact_correction_max_tilt_rad", 1.5),
+                           ("touchdown_off_pad_error_m", 10.0)):
+            value = getattr(self, name)
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not 0.0 < value <= high):
+                raise ValueError(f"{name} must be a number in (0, {high:g}], got {value!r}")
         rate = self.lag_model_min_turn_rate_radps
         if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0.0 <= rate < 10.0:
             raise ValueError("lag_model_min_turn_rate_radps must be a number in [0, 10) rad/s, "
@@ -332,6 +345,8 @@ class ReferencePilot:
         # The height that the gate laws compare with the landing-gear height: the lowest
         # foot's, expressed as the body height a level drone would have.
         gear_height = height
+        qx, qy = (float(v) for v in obs["drone_quaternion_xyzw"][:2])
+        tilt_rad = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
         if self.config.tilt_aware_gear:
             gear_offset_xy, foot_drop = self._gear_under_tilt_m(obs["drone_quaternion_xyzw"])
             relative = relative + gear_offset_xy
@@ -387,8 +402,15 @@ class ReferencePilot:
         drifting = (gate_on_velocity and c.touchdown and touchdown_abort(g, error, relative_speed)
                     and (clear_of_pad or (fresh and gear_height > g.touchdown_height_m
                                           + g.contact_margin_m)))
-        c.touchdown_lost = drifting or (tag_age_s > self.config.touchdown_loss_timeout_s
-                                        and clear_of_pad)
+        # Sliding across the roof (a gust at contact) is abandoned at any height: the feet
+        # on the pad do not hold the drone, and going on descends past the roof's edge.
+        # The signs: fresh fixes that move faster than the abort speed, or an offset (the
+        # dead-reckoned one too) that puts the feet off the pad.
+        sliding = gate_on_velocity and c.touchdown and (
+            (fresh and relative_speed > g.touchdown_abort_relative_speed_mps)
+            or error > self.config.touchdown_off_pad_error_m)
+        c.touchdown_lost = drifting or sliding or (
+            tag_age_s > self.config.touchdown_loss_timeout_s and clear_of_pad)
         self.tree.tick_once()
         phase = c.phase
 
@@ -426,15 +448,28 @@ class ReferencePilot:
             # velocity would clip the lead and bring the offset back.
             horizontal = limit_correction_mps(g, mpc_solution.command_mps,
                                               mpc_solution.feedforward_mps, height)
+            if (phase == "touchdown" and self.config.tilt_aware_gear
+                    and tilt_rad > self.config.contact_correction_max_tilt_rad
+                    and gear_height <= g.touchdown_height_m + g.contact_margin_m):
+                # A leaning drone with a foot on the pad: a correction now tilts it about
+                # that foot and can tip it over (a fast circle and a 10 m/s chase did, at
+                # 30 deg), so fly the pad's motion alone and let the descent finish the
+                # contact. A level drone keeps correcting: under a braking rover the
+                # correction is what keeps the feet on the roof.
+                horizontal = np.asarray(mpc_solution.feedforward_mps, dtype=float)
             if phase == "track":
                 vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
             elif phase == "descend" and not recently_seen:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, gear_height)
-            elif height > g.touchdown_height_m + g.contact_margin_m or not recently_seen:
-                # Press only on a contact that vision confirms; a dead-reckoned height
-                # says nothing about whether the pad is still under the feet.
+            elif (height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
+                  or (gate_on_velocity
+                      and relative_speed >= g.touchdown_max_relative_speed_mps)):
+                # Press only on a contact that vision confirms, and (with the velocity
+                # gate) not while the drone slides: a dead-reckoned height says nothing
+                # about whether the pad is still under the feet, and cutting the thrust
+                # in a gust hands the drone to the wind.
                 vz, descending = -g.touchdown_speed_mps, True
             else:
                 # Feet on the pad: press down so that the rotors hand the weight to the

@@ -97,3 +97,26 @@ def test_link_loss_holds_and_the_policy_resumes_when_the_link_returns():
     assert log[-1]["outcome"] == "landed" and log[-1]["touchdown_error_m"] < 0.05
     assert np.all(np.isfinite([row["action"] for row in log]))
     env.close()
+
+
+# Episodes that once crashed, each for its own reason; none may crash again.
+@pytest.mark.parametrize("scenario, seed", [
+    # A gust peaked just as the touchdown committed: the drone slid back across the roof
+    # and, never called off, over its edge (1.45 m/s into the ground).
+    ("windy", 5009),
+    # A committed touchdown slid across the roof in a gust; the touchdown went on blind
+    # past the roof's edge.
+    ("figure8_windy", 27),
+    # Pressed onto the pad in a gust, the drone slid off it.
+    ("figure8_windy", 55),
+    # A 30 deg lean on a fast circle: the lowest foot touched while the MPC still
+    # corrected, and the drone tipped over that foot.
+    ("circle_fast", 16),
+    # Leaning 30 deg into the wind, the descent overshot the gate height and a foot caught.
+    ("figure8_windy", 20),
+])
+def test_once_crashed_episodes_do_not_crash(scenario: str, seed: int):
+    env, log = fly(scenario, seed)
+    assert log[-1].get("outcome") != "crashed"
+    assert log[-1].get("outcome") in ("landed", None)  # landed, or still trying
+    env.close()

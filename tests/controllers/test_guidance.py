@@ -26,6 +26,8 @@ from controllers.guidance import (
 
 G = GuidanceConfig()
 GATE_M = G.touchdown_height_m + G.touchdown_height_margin_m  # 0.3 m
+#: The funnel alone: no slow-down into the gate height.
+FUNNEL = dataclasses.replace(G, gate_approach_gain_per_s=0.0)
 LOOKAHEAD = dataclasses.replace(G, lookahead_gain=1.0)
 
 
@@ -63,7 +65,7 @@ def test_descent_on_the_funnel_edge_is_outside() -> None:
 
 @pytest.mark.parametrize("height_m, error_m", [(4.0, 1.5), (1.0, 0.39), (0.5, 0.19), (0.31, 0.0)])
 def test_descent_inside_the_funnel_at_the_descent_rate(height_m: float, error_m: float) -> None:
-    vz, inside = descent_velocity_mps(G, error_m, height_m)
+    vz, inside = descent_velocity_mps(FUNNEL, error_m, height_m)
     assert inside
     assert vz == pytest.approx(-0.3)
 
@@ -293,7 +295,8 @@ def test_config_rejects_out_of_range_values(field: str, value: float, message: s
 
 
 def test_descent_rate_grows_with_height_up_to_its_cap_and_never_below_the_base():
-    g = GuidanceConfig(descent_rate_mps=0.3, descent_rate_per_m=0.4, max_descent_rate_mps=1.0)
+    g = GuidanceConfig(descent_rate_mps=0.3, descent_rate_per_m=0.4, max_descent_rate_mps=1.0,
+                       gate_approach_gain_per_s=0.0)
     gate = g.touchdown_height_m + g.touchdown_height_margin_m
     assert descent_velocity_mps(g, 0.0, gate + 1.0) == (pytest.approx(-0.7), True)
     assert descent_velocity_mps(g, 0.0, gate + 5.0) == (pytest.approx(-1.0), True)
@@ -302,7 +305,31 @@ def test_descent_rate_grows_with_height_up_to_its_cap_and_never_below_the_base()
     assert descent_velocity_mps(g, 5.0, gate + 1.0) == (0.0, False)
     # A cap below the base rate never slows the base descent.
     slow_cap = GuidanceConfig(descent_rate_mps=0.3, descent_rate_per_m=0.4,
-                              max_descent_rate_mps=0.1)
+                              max_descent_rate_mps=0.1, gate_approach_gain_per_s=0.0)
     assert descent_velocity_mps(slow_cap, 0.0, gate + 1.0) == (pytest.approx(-0.3), True)
     # The default (no per-metre term) is the reference's constant 0.3 m/s.
     assert descent_velocity_mps(GuidanceConfig(), 0.0, gate + 3.0) == (pytest.approx(-0.3), True)
+
+
+@pytest.mark.parametrize("above_gate_m, rate_mps", [(1.0, 0.3), (0.125, 0.3), (0.1, 0.25),
+                                                    (0.05, 0.15), (0.0, 0.05)])
+def test_the_descent_slows_into_the_gate(above_gate_m: float, rate_mps: float) -> None:
+    # min(0.3, 0.05 + 2 (h - h_gate)): full rate down to 12.5 cm above the gate.
+    vz, inside = descent_velocity_mps(G, 0.0, GATE_M + above_gate_m)
+    assert inside and vz == pytest.approx(-rate_mps)
+
+
+def test_slowing_into_the_gate_takes_away_the_overshoot() -> None:
+    # A first-order vertical response (0.3 s lag) to the commanded rate: at full rate into
+    # the gate the height dips 6 cm below it, slowed down half that.
+    def lowest(config: GuidanceConfig) -> float:
+        height_m, vz_mps, dt = GATE_M + 0.5, -0.3, 0.05
+        low = height_m
+        for _ in range(200):
+            command, _ = descent_velocity_mps(config, 0.0, height_m)
+            vz_mps += dt / 0.3 * (command - vz_mps)
+            height_m += vz_mps * dt
+            low = min(low, height_m)
+        return GATE_M - low
+    assert lowest(FUNNEL) > 0.055
+    assert lowest(G) < 0.035
