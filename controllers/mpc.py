@@ -518,22 +518,32 @@ class FovMpc:
         self._q_input = self._q[self._u_cols].reshape(n, AXES)
         self._upper_soft = self._upper[self._soft_upper_rows].reshape(n, AXES)
         self._lower_soft = self._lower[self._soft_lower_rows].reshape(n, AXES)
+        self._hessian_upper = sparse.triu(hessian, format="csc")
+        self._constraints = constraints
+        self._max_speed = cfg.max_speed_mps
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start and OSQP's adapted step size: a new episode.
+
+        A solver carried over from the previous episode starts from its last solution and
+        rho, so an episode's commands would depend on the one flown before it (the same
+        seed gave a crash after one episode and a landing in a fresh process).
+        """
         # A neutral problem (everything 0, b = 1) makes the setup data valid.
         self._fill_vectors(np.zeros(AXES), np.zeros(AXES), np.zeros(AXES), np.ones(AXES),
                            np.zeros(AXES), 0.0)
-
         self._solver = osqp.OSQP()
         self._solver.setup(
-            sparse.triu(hessian, format="csc"),
+            self._hessian_upper,
             self._q,
-            constraints,
+            self._constraints,
             self._lower,
             self._upper,
-            **cfg.osqp_settings(),
+            **self.config.osqp_settings(),
         )
         self._last_good_primal: np.ndarray | None = None
         self._last_good_dual: np.ndarray | None = None
-        self._max_speed = cfg.max_speed_mps
 
     def _fill_vectors(
         self,

@@ -232,6 +232,9 @@ class ReferencePilot:
 
     def reset(self) -> None:
         """Forget everything: a new episode."""
+        for mpc in (self.mpc, self.straight_mpc):
+            if mpc is not None:
+                mpc.reset()
         self.ekf = RoverEkf(self.config.rover_ekf)
         self.tag_filter = TagFilter(self.config.tag_filter)
         self.relative_velocity = RelativeVelocityEstimator(self.config.relative_velocity)

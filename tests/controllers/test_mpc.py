@@ -560,3 +560,22 @@ def test_footprint_bad_inputs_raise(kwargs, match) -> None:
     arguments.update(kwargs)
     with pytest.raises(ValueError, match=match):
         camera_footprint_bound_m(**arguments)
+
+
+def test_reset_makes_the_next_solve_independent_of_the_past() -> None:
+    # Solves in an earlier episode leave OSQP warm-started and with an adapted rho; after
+    # reset() the first solve is bit-identical to a fresh solver's.
+    rng = np.random.default_rng(7)
+    problems = [(rng.normal(0, 1, 2), rng.normal(0, 2, 2), rng.normal(0, 1, 2),
+                 np.abs(rng.normal(1, 0.3, 2)) + 0.2) for _ in range(30)]
+    used = FovMpc()
+    for x0, v_tag, u_prev, bound in problems:
+        used.solve(x0, v_tag, u_prev, bound, drone_velocity_mps=u_prev)
+    x0, v_tag, u_prev, bound = problems[0]
+    used.reset()
+    after_reset = used.solve(x0, v_tag, u_prev, bound, drone_velocity_mps=u_prev)
+    fresh_mpc = FovMpc()
+    fresh = fresh_mpc.solve(x0, v_tag, u_prev, bound, drone_velocity_mps=u_prev)
+    np.testing.assert_array_equal(after_reset.command_mps, fresh.command_mps)
+    # The whole solver state, not just the (polished) answer: the same iterate.
+    np.testing.assert_array_equal(used._solver.solve().x, fresh_mpc._solver.solve().x)
