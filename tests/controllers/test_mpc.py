@@ -578,4 +578,5 @@ def test_reset_makes_the_next_solve_independent_of_the_past() -> None:
     fresh = fresh_mpc.solve(x0, v_tag, u_prev, bound, drone_velocity_mps=u_prev)
     np.testing.assert_array_equal(after_reset.command_mps, fresh.command_mps)
     # The whole solver state, not just the (polished) answer: the same iterate.
-    np.testing.assert_array_equal(used._solver.solve().x, fresh_mpc._solver.solve().x)
+    np.testing.assert_array_equal(used._solver.solve(raise_error=False).x,
+                                  fresh_mpc._solver.solve(raise_error=False).x)
