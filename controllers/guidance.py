@@ -188,14 +188,15 @@ def descent_velocity_mps(
     inside = error_m < allowed_error_m(config, height_m)
     gate_m = config.touchdown_height_m + config.touchdown_height_margin_m
     # Faster high up where the funnel is wide, never slower than descent_rate_mps.
-    faster = config.descent_rate_mps + config.descent_rate_per_m * max(height_m - gate_m, 0.0)
+    above_gate_m = max(height_m - gate_m, 0.0)
+    faster = config.descent_rate_mps + config.descent_rate_per_m * above_gate_m
     rate = max(config.descent_rate_mps, min(faster, config.max_descent_rate_mps))
     if config.gate_approach_gain_per_s > 0.0:
         # Slow down into the gate: arriving at full rate, the autopilot's vertical lag
         # overshot it by several centimetres, enough for a leaning drone's lowest foot
         # to touch the pad before the touchdown was committed (and tip the drone).
         rate = min(rate, config.gate_approach_min_mps
-                   + config.gate_approach_gain_per_s * max(height_m - gate_m, 0.0))
+                   + config.gate_approach_gain_per_s * above_gate_m)
     descend = -rate if inside else 0.0
     # Near the gate, hold it (climbing back if the descent overshot it); the feet must not
     # brush the pad before the touchdown is committed.

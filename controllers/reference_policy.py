@@ -49,6 +49,7 @@ from controllers.relative_motion import RelativeVelocityConfig, RelativeVelocity
 from controllers.rover_ekf import RoverEkf, RoverEkfConfig
 from controllers.tag_filter import TagFilter, TagFilterConfig
 from uav_land_env.frames import yaw_from_quat
+from uav_land_env.validation import check_range
 
 _OFFBOARD_INDEX = 1  # autopilot_mode one-hot order: DISARMED, OFFBOARD, HOLD, LAND, RTL
 
@@ -198,12 +199,10 @@ class ReferencePolicyConfig:
         for name in ("predict_pad_turn", "touchdown_velocity_gate", "tilt_aware_gear"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        for name, high in (("contact_correction_max_tilt_rad", 1.5),
-                           ("touchdown_off_pad_error_m", 10.0)):
-            value = getattr(self, name)
-            if (isinstance(value, bool) or not isinstance(value, (int, float))
-                    or not 0.0 < value <= high):
-                raise ValueError(f"{name} must be a number in (0, {high:g}], got {value!r}")
+        check_range("contact_correction_max_tilt_rad", self.contact_correction_max_tilt_rad,
+                    0.0, 1.5, low_inclusive=False)
+        check_range("touchdown_off_pad_error_m", self.touchdown_off_pad_error_m, 0.0, 10.0,
+                    low_inclusive=False)
         rate = self.lag_model_min_turn_rate_radps
         if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0.0 <= rate < 10.0:
             raise ValueError("lag_model_min_turn_rate_radps must be a number in [0, 10) rad/s, "
@@ -264,14 +263,17 @@ class ReferencePilot:
                    if h <= 0.5 * footprint_half_m]
         return max(fitting) if fitting else min(self.calibration.printed_tag_half_sizes_m)
 
-    def _gear_under_tilt_m(self, quaternion_xyzw: np.ndarray) -> tuple[np.ndarray, float]:
-        """The landing gear at the drone's attitude: ``(centre_offset_xy, foot_drop)``.
+    def _gear_under_tilt_m(self, quaternion_xyzw: np.ndarray
+                           ) -> tuple[np.ndarray, float, float]:
+        """The landing gear at the drone's attitude: ``(centre_offset_xy, foot_drop,
+        tilt_rad)``.
 
         The feet sit at ``(+-a, +-b, -L)`` in the body frame (``landing_gear_offset_m``,
         ``landing_gear_height_m``). Their centre, ``-L`` along the body's z axis ``z_b``, is
         ``-L (z_b,x, z_b,y)`` off the body centre horizontally. The lowest foot is
         ``L r_zz + a |r_zx| + b |r_zy|`` below it (``r_z*``: the world-z row of the body
-        rotation), which is ``foot_drop`` more than a level drone's ``L``.
+        rotation), which is ``foot_drop`` more than a level drone's ``L``. The tilt is
+        ``acos(r_zz)``.
         """
         x, y, z, w = (float(q) for q in quaternion_xyzw)
         length = self.calibration.landing_gear_height_m
@@ -279,7 +281,7 @@ class ReferencePilot:
         centre = np.array([-length * 2.0 * (x * z + w * y), -length * 2.0 * (y * z - w * x)])
         r_zx, r_zy, r_zz = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
         drop = length * r_zz + a * abs(r_zx) + b * abs(r_zy) - length
-        return centre, max(drop, 0.0)
+        return centre, max(drop, 0.0), math.acos(max(-1.0, min(1.0, r_zz)))
 
     # ------------------------------------------------------------------ one step
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -347,11 +349,10 @@ class ReferencePilot:
         self.relative_m = relative if (seen_now or self.relative_m is not None) else None
         # The height that the gate laws compare with the landing-gear height: the lowest
         # foot's, expressed as the body height a level drone would have.
-        gear_height = height
-        qx, qy = (float(v) for v in obs["drone_quaternion_xyzw"][:2])
-        tilt_rad = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
+        gear_height, tilt_rad = height, 0.0  # tilt_rad: read with the tilt-aware gear only
         if self.config.tilt_aware_gear:
-            gear_offset_xy, foot_drop = self._gear_under_tilt_m(obs["drone_quaternion_xyzw"])
+            gear_offset_xy, foot_drop, tilt_rad = self._gear_under_tilt_m(
+                obs["drone_quaternion_xyzw"])
             relative = relative + gear_offset_xy
             gear_height = height - foot_drop
 

@@ -408,15 +408,16 @@ def test_the_landing_gear_under_tilt_in_closed_form(env: gym.Env) -> None:
     pilot = policy.pilots[0]
     length = pilot.calibration.landing_gear_height_m
     a, b = pilot.calibration.landing_gear_offset_m
-    centre, drop = pilot._gear_under_tilt_m(np.array([0.0, 0.0, 0.0, 1.0]))
+    centre, drop, tilt = pilot._gear_under_tilt_m(np.array([0.0, 0.0, 0.0, 1.0]))
     np.testing.assert_allclose(centre, 0.0, atol=1e-15)
-    assert drop == 0.0
+    assert drop == 0.0 and tilt == 0.0
     # Nose down by theta about the body y axis (ENU/FLU): the body z axis leans to +x by
     # sin(theta), so the gear's centre sits -L sin(theta) behind the body centre, and the
     # front feet hang a sin(theta) lower while the whole gear rises L (1 - cos(theta)).
     theta = 0.3
     q = np.array([0.0, np.sin(theta / 2), 0.0, np.cos(theta / 2)])
-    centre, drop = pilot._gear_under_tilt_m(q)
+    centre, drop, tilt = pilot._gear_under_tilt_m(q)
+    assert tilt == pytest.approx(theta)
     np.testing.assert_allclose(centre, [-length * np.sin(theta), 0.0], atol=1e-12)
     assert drop == pytest.approx(length * np.cos(theta) + a * np.sin(theta) - length)
     # Yawed by 90 deg as well: the same lean turns with the body.
@@ -425,7 +426,7 @@ def test_the_landing_gear_under_tilt_in_closed_form(env: gym.Env) -> None:
     x2, y2, z2, w2 = q
     yawed = np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
                       w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
-    centre, drop_yawed = pilot._gear_under_tilt_m(yawed)
+    centre, drop_yawed, _ = pilot._gear_under_tilt_m(yawed)
     np.testing.assert_allclose(centre, [0.0, -length * np.sin(theta)], atol=1e-12)
     assert drop_yawed == pytest.approx(length * np.cos(theta) + b * np.sin(theta) - length)
 
