@@ -467,7 +467,7 @@ class ReferencePilot:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, gear_height)
-            elif (height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
+            elif (gear_height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
                   or (gate_on_velocity
                       and relative_speed >= g.touchdown_max_relative_speed_mps)):
                 # Press only on a contact that vision confirms, and (with the velocity
