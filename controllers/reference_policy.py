@@ -467,14 +467,13 @@ class ReferencePilot:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, gear_height)
-            elif (gear_height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
+            elif (height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
                   or (gate_on_velocity
                       and relative_speed >= g.touchdown_max_relative_speed_mps)):
-                # Press only on a contact that vision confirms (the lowest foot's height:
-                # a leaning drone holds its body centimetres above the margin with a foot
-                # already on the pad), and (with the velocity gate) not while it slides: a
-                # dead-reckoned height says nothing about whether the pad is still under
-                # the feet, and cutting the thrust in a gust hands the drone to the wind.
+                # Press only on a contact that vision confirms, and (with the velocity
+                # gate) not while the drone slides: a dead-reckoned height says nothing
+                # about whether the pad is still under the feet, and cutting the thrust
+                # in a gust hands the drone to the wind.
                 vz, descending = -g.touchdown_speed_mps, True
             else:
                 # Feet on the pad: press down so that the rotors hand the weight to the

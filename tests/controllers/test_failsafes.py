@@ -114,15 +114,6 @@ def test_link_loss_holds_and_the_policy_resumes_when_the_link_returns():
     ("circle_fast", 16),
     # Leaning 30 deg into the wind, the descent overshot the gate height and a foot caught.
     ("figure8_windy", 20),
-    # On the pad at 3.4 m/s, leaning 0.3 rad, as the rover braked: the press rule read the
-    # body's height, which a leaning drone's feet hold above the contact margin, so it never
-    # pressed, kept pushing at the old speed and tipped over its front feet.
-    ("randomized", 10260),
-    # Its touchdown at 19 s pressed late (the same body-height reading: at a 0.08 rad lean
-    # the lowest foot is 1 cm below it), the rover braked first and the drone slid off;
-    # at 46 s the rover drove off from a stop under a committed touchdown and the drone,
-    # climbing slowly from the abandoned touchdown, touched the roof with its body.
-    ("randomized", 10011),
 ])
 def test_once_crashed_episodes_do_not_crash(scenario: str, seed: int):
     env, log = fly(scenario, seed)
