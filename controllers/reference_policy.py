@@ -173,6 +173,13 @@ class ReferencePolicyConfig:
     # With the tilt-aware gear: with a foot on the pad and the drone leaning more than
     # this, the touchdown flies the pad's motion without correcting the offset.
     contact_correction_max_tilt_rad: float = 0.35
+    # With the tilt-aware gear: up to this lean the contact press starts when the lowest
+    # foot reaches the contact margin (a nearly level drone pressed a centimetre late by
+    # the body's height, and a braking rover slid it off). A drone leaning further holds
+    # against drag or wind: cutting its thrust lets that force slide it across the pad (at
+    # 10 m/s into a crash), so it presses only once its body is down at the margin, that
+    # is, once it has levelled on its feet.
+    press_by_gear_max_tilt_rad: float = 0.1
     relative_velocity: RelativeVelocityConfig = field(default_factory=RelativeVelocityConfig)
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
@@ -201,6 +208,7 @@ class ReferencePolicyConfig:
                 raise TypeError(f"{name} must be a bool, got {getattr(self, name)!r}")
         check_range("contact_correction_max_tilt_rad", self.contact_correction_max_tilt_rad,
                     0.0, 1.5, low_inclusive=False)
+        check_range("press_by_gear_max_tilt_rad", self.press_by_gear_max_tilt_rad, 0.0, 1.5)
         check_range("touchdown_off_pad_error_m", self.touchdown_off_pad_error_m, 0.0, 10.0,
                     low_inclusive=False)
         rate = self.lag_model_min_turn_rate_radps
@@ -461,13 +469,15 @@ class ReferencePilot:
                 # contact. A level drone keeps correcting: under a braking rover the
                 # correction is what keeps the feet on the roof.
                 horizontal = np.asarray(mpc_solution.feedforward_mps, dtype=float)
+            press_height = (gear_height if tilt_rad <= self.config.press_by_gear_max_tilt_rad
+                            else height)
             if phase == "track":
                 vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
             elif phase == "descend" and not recently_seen:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, gear_height)
-            elif (height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
+            elif (press_height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
                   or (gate_on_velocity
                       and relative_speed >= g.touchdown_max_relative_speed_mps)):
                 # Press only on a contact that vision confirms, and (with the velocity

@@ -114,6 +114,11 @@ def test_link_loss_holds_and_the_policy_resumes_when_the_link_returns():
     ("circle_fast", 16),
     # Leaning 30 deg into the wind, the descent overshot the gate height and a foot caught.
     ("figure8_windy", 20),
+    # A nearly level drone on a braking rover (fresh seeds of the randomized scenario):
+    # the press waited for the body's height, a centimetre behind the lowest foot's, the
+    # rover braked first and the drone slid off; much later, the rover drove off from a
+    # stop under a committed touchdown and the drone touched the roof with its body.
+    ("randomized", 10011),
 ])
 def test_once_crashed_episodes_do_not_crash(scenario: str, seed: int):
     env, log = fly(scenario, seed)

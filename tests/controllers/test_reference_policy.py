@@ -530,3 +530,10 @@ def test_a_normalized_env_gets_normalized_actions_and_the_same_flight() -> None:
         normalized.close()
     with pytest.raises(ValueError, match="action_scale must be"):
         ReferencePolicy(a_policy.calibration, action_scale="unit")
+
+
+def test_the_touchdown_tilt_limits_are_checked() -> None:
+    with pytest.raises(ValueError, match="press_by_gear_max_tilt_rad"):
+        ReferencePolicyConfig(press_by_gear_max_tilt_rad=-0.1)
+    with pytest.raises(ValueError, match="contact_correction_max_tilt_rad"):
+        ReferencePolicyConfig(contact_correction_max_tilt_rad=0.0)
