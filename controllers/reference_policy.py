@@ -180,6 +180,13 @@ class ReferencePolicyConfig:
     # 10 m/s into a crash), so it presses only once its body is down at the margin, that
     # is, once it has levelled on its feet.
     press_by_gear_max_tilt_rad: float = 0.1
+    # With the tilt-aware gear: a lean that grows by more than this with the feet on the
+    # pad means the drone is tipping over a foot (a rover braking under a drone that leans
+    # into its drag); the touchdown then levels it and presses (0: off). The level command
+    # is the drone's own velocity less tipping_level_gain_mps times the thrust's
+    # horizontal lean (sin tilt).
+    tipping_tilt_rise_rad: float = 0.08
+    tipping_level_gain_mps: float = 3.0
     relative_velocity: RelativeVelocityConfig = field(default_factory=RelativeVelocityConfig)
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
@@ -209,6 +216,8 @@ class ReferencePolicyConfig:
         check_range("contact_correction_max_tilt_rad", self.contact_correction_max_tilt_rad,
                     0.0, 1.5, low_inclusive=False)
         check_range("press_by_gear_max_tilt_rad", self.press_by_gear_max_tilt_rad, 0.0, 1.5)
+        check_range("tipping_tilt_rise_rad", self.tipping_tilt_rise_rad, 0.0, 1.5)
+        check_range("tipping_level_gain_mps", self.tipping_level_gain_mps, 0.0, 20.0)
         check_range("touchdown_off_pad_error_m", self.touchdown_off_pad_error_m, 0.0, 10.0,
                     low_inclusive=False)
         rate = self.lag_model_min_turn_rate_radps
@@ -249,6 +258,7 @@ class ReferencePilot:
         self.context = MissionContext()
         self.tree = create_mission_tree(self.context, self.config.mission)
         self.last_command_mps = np.zeros(2)
+        self.contact_tilt_rad: float | None = None  # the lean when the feet reached the pad
         self.pad_height_m: float | None = None  # pad top in the drone's estimated frame
         self.relative_m: np.ndarray | None = None  # drone minus landing point, last known
         self.dead_reckoned_xy_m = np.zeros(2)  # integral of the drone's velocity estimate
@@ -471,6 +481,22 @@ class ReferencePilot:
                 horizontal = np.asarray(mpc_solution.feedforward_mps, dtype=float)
             press_height = (gear_height if tilt_rad <= self.config.press_by_gear_max_tilt_rad
                             else height)
+            on_pad = (phase == "touchdown" and self.config.tilt_aware_gear
+                      and gear_height <= g.touchdown_height_m + g.contact_margin_m)
+            if not on_pad:
+                self.contact_tilt_rad = None
+            elif self.contact_tilt_rad is None:
+                self.contact_tilt_rad = tilt_rad
+            elif (self.config.tipping_tilt_rise_rad > 0.0
+                  and tilt_rad > self.contact_tilt_rad + self.config.tipping_tilt_rise_rad):
+                # Tipping over a foot: the feet stop with a braking pad while the body goes
+                # on, and a setpoint from the lagging pad-velocity estimate makes the
+                # autopilot lean further to keep accelerating. Command the drone's own
+                # velocity less the thrust's lean (the autopilot levels it) and press.
+                x, y, z, w = (float(q) for q in obs["drone_quaternion_xyzw"])
+                lean = np.array([2.0 * (x * z + w * y), 2.0 * (y * z - w * x)])
+                horizontal = drone_velocity[:2] - self.config.tipping_level_gain_mps * lean
+                press_height = 0.0
             if phase == "track":
                 vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
             elif phase == "descend" and not recently_seen:

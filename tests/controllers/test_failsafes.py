@@ -119,6 +119,10 @@ def test_link_loss_holds_and_the_policy_resumes_when_the_link_returns():
     # rover braked first and the drone slid off; much later, the rover drove off from a
     # stop under a committed touchdown and the drone touched the roof with its body.
     ("randomized", 10011),
+    # On the pad at 3.4 m/s, leaning 0.3 rad into its drag, as the rover braked: the feet
+    # stopped with the pad, the setpoint (the lagging pad-velocity estimate) kept the
+    # autopilot accelerating, and the drone tipped over its front feet.
+    ("randomized", 10260),
 ])
 def test_once_crashed_episodes_do_not_crash(scenario: str, seed: int):
     env, log = fly(scenario, seed)

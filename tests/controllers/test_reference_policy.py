@@ -537,3 +537,7 @@ def test_the_touchdown_tilt_limits_are_checked() -> None:
         ReferencePolicyConfig(press_by_gear_max_tilt_rad=-0.1)
     with pytest.raises(ValueError, match="contact_correction_max_tilt_rad"):
         ReferencePolicyConfig(contact_correction_max_tilt_rad=0.0)
+    with pytest.raises(ValueError, match="tipping_tilt_rise_rad"):
+        ReferencePolicyConfig(tipping_tilt_rise_rad=float("nan"))
+    with pytest.raises(ValueError, match="tipping_level_gain_mps"):
+        ReferencePolicyConfig(tipping_level_gain_mps=-1.0)
