@@ -1,5 +1,5 @@
 description: >
-  PPO-sensors, part 1 of 2: DAgger from the reference policy. The student is an SB3 PPO
+  PPO-sensors: DAgger from the reference policy (its pad-motion default). The student is an SB3 PPO
   actor on the frame-invariant learner observation built from the sensors observation; the
   reference policy flies from the same sensors observation and labels every state the
   student visits. The mixture covers the standard suite: every trajectory kind, speeds to
@@ -7,10 +7,7 @@ description: >
   low-battery starts that must end in an abort.
 obs_mode: sensors
 tag_source: geometric
-# The teacher this shipped model learned from: the seed's constant-velocity pad model,
-# the reference policy's default when it was trained (the default is now the pad-motion
-# model).
-teacher: reference:constant_velocity
+teacher: reference
 student:
   net_arch: [256, 256]
   activation_fn: Tanh
@@ -53,7 +50,12 @@ curriculum:
       - {scenario: lane_change}
       - {scenario: stop_and_go}
       - {scenario: windy}
+      - {scenario: circle_fast}
+      - {scenario: figure8_fast}
+      - {scenario: figure8_windy}
     - - {scenario: randomized}
+      - {scenario: straight_10}
+      - {scenario: gusty_touchdown}
       - {scenario: gps_degraded}
       - {scenario: tag_occlusion}
       - {scenario: link_loss}
@@ -75,5 +77,6 @@ curriculum:
 selection:
   scenarios: [seed_straight, rotated_starts, straight_fast, circle, figure8, lane_change,
               stop_and_go, random, windy, randomized, gps_degraded, tag_occlusion, link_loss,
-              low_battery]
+              low_battery, circle_fast, figure8_fast, straight_10, gusty_touchdown,
+              figure8_windy]
   episodes_per_scenario: 2
