@@ -122,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     command = "python benchmarks/fresh_seeds.py " + " ".join(argv or sys.argv[1:])
     section = (
         f"{SECTION}\n\n`{command.strip()}` (commit {facts['commit']}, {elapsed / 60:.1f} min "
-        f"with {args.workers} workers). Goal: no `crashed` episode and at least "
+        f"with {args.workers} worker{'s' if args.workers != 1 else ''}). Goal: no `crashed` "
+        "episode and at least "
         f"{100 * LANDED_GOAL:.0f} % `landed`, on seeds far from the protocol's.\n\n" + table
     )
     payload = {"command": command.strip(), "machine": facts, "wall_time_s": elapsed,
