@@ -196,7 +196,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p_eval.add_argument("--policy", default="reference",
                         help="reference (the MPC pipeline, default), "
                         "reference:constant_velocity (the seed's pad model, the shipped "
-                        "learned agents' teacher), random, or ppo:PATH. "
+                        "PPO-state agent's teacher), random, or ppo:PATH. "
                         f"Warning: {PPO_TRUST_NOTE}")
     where = p_eval.add_mutually_exclusive_group()
     where.add_argument("--scenario", action="append",

@@ -111,11 +111,19 @@ def main(argv: list[str] | None = None) -> int:
     facts = machine_facts()
     timing = ", ".join(f"{label} {seconds / 60:.1f} min" for label, seconds in wall.items()
                        if label in run_labels)
+    reused = ""
+    if args.only:
+        # Rows read from earlier evaluations were measured by another run: say so.
+        kept = [label for label, _, _ in rows if label not in run_labels]
+        if kept:
+            reused = (f"; the other rows ({', '.join(kept)}) are earlier evaluations, read "
+                      "from `<out>/eval/<label>/`, whose `evaluation.md` has each one's command")
     report = (
         f"# Benchmark: every policy on the `{suite.name}` suite\n\n"
         f"`python benchmarks/benchmark_report.py {' '.join(argv or sys.argv[1:])}`"
         f" (commit {facts['commit']}, {facts['cpu_count']} cores; {elapsed / 60:.1f} min wall "
-        f"with {args.workers} workers; evaluation time per policy, one core each: {timing}).\n\n"
+        f"with {args.workers} worker{'s' if args.workers != 1 else ''}; evaluation time per "
+        f"policy, one core each: {timing}{reused}).\n\n"
         f"Tag source: {args.tag_source}. {suite.description}\n\n{table}"
     )
     report = report.replace(f"{ROOT}/", "")  # repository-relative source paths

@@ -201,8 +201,8 @@ class ReferencePolicyConfig:
         """The seed's model, the default before the pad-motion model: the MPC holds the
         pad at constant velocity and the drone at its commanded velocity (10 m/s bound),
         the touchdown gate checks the position alone and the body centre is regulated.
-        The descent arrives at the gate height at full rate. The shipped learned agents
-        were distilled from it (``--policy reference:constant_velocity``). It cannot land a
+        The descent arrives at the gate height at full rate. The shipped PPO-state
+        agent was distilled from it (``--policy reference:constant_velocity``). It cannot land a
         pad turning at 1.5 m/s^2 and tips the drone on a 10 m/s pad."""
         base = cls(mpc=MpcConfig(), predict_pad_turn=False, touchdown_velocity_gate=False,
                    lag_model_min_turn_rate_radps=0.0, tilt_aware_gear=False,
