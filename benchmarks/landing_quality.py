@@ -67,7 +67,7 @@ def main() -> None:
     parser.add_argument("--policy", default="reference",
                         choices=["reference", "reference:constant_velocity"],
                         help="the reference policy (default), or the seed's constant-velocity "
-                        "pad model that the shipped learned agents were distilled from")
+                        "pad model that the shipped PPO-state agent was distilled from")
     parser.add_argument("--workers", type=int, default=1,
                         help="processes, one scenario each at a time (default: 1)")
     parser.add_argument("--name", default=None,
@@ -99,7 +99,9 @@ def main() -> None:
     command = (f"python benchmarks/landing_quality.py --episodes {args.episodes} "
                f"--tag-source {args.tag_source}"
                + (f" --policy {args.policy}" if args.policy != "reference" else "")
-               + (f" --workers {args.workers}" if args.workers != 1 else ""))
+               + (f" --workers {args.workers}" if args.workers != 1 else "")
+               + (f" --scenarios {args.scenarios}" if tuple(scenarios) != SCENARIOS else "")
+               + (f" --name {args.name}" if args.name else ""))
     stem = "landing_quality" + ("_constant_velocity" if args.policy != "reference" else "")
     name = args.name or (stem if args.tag_source == "geometric"
                          else f"{stem}_{args.tag_source}")
