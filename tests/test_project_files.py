@@ -14,7 +14,9 @@ def _pyproject() -> dict:
     """``version`` and ``license`` of the [project] table (tomllib is Python 3.11+ only)."""
     text = (ROOT / "pyproject.toml").read_text()
     version = re.search(r'^version = "([^"]+)"', text, flags=re.M).group(1)
-    licence = re.search(r'^license = \{ text = "([^"]+)" \}', text, flags=re.M).group(1)
+    # An SPDX string (setuptools >= 77), or the older table form.
+    found = re.search(r'^license = (?:"([^"]+)"|\{ text = "([^"]+)" \})', text, flags=re.M)
+    licence = found.group(1) or found.group(2)
     return {"version": version, "license": {"text": licence}}
 
 
