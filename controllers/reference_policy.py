@@ -54,6 +54,13 @@ from uav_land_env.validation import check_range
 _OFFBOARD_INDEX = 1  # autopilot_mode one-hot order: DISARMED, OFFBOARD, HOLD, LAND, RTL
 
 
+def _body_z_horizontal(quaternion_xyzw: np.ndarray) -> np.ndarray:
+    """The horizontal part of the body's z axis in the world (``sin(tilt)`` long): where
+    the thrust leans, and, times ``-L``, where legs of length ``L`` put the feet."""
+    x, y, z, w = (float(q) for q in quaternion_xyzw)
+    return np.array([2.0 * (x * z + w * y), 2.0 * (y * z - w * x)])
+
+
 @dataclass(frozen=True)
 class Calibration:
     """What a real operator knows about the vehicle: read from ``env.unwrapped.config``.
@@ -296,7 +303,7 @@ class ReferencePilot:
         x, y, z, w = (float(q) for q in quaternion_xyzw)
         length = self.calibration.landing_gear_height_m
         a, b = self.calibration.landing_gear_offset_m
-        centre = np.array([-length * 2.0 * (x * z + w * y), -length * 2.0 * (y * z - w * x)])
+        centre = -length * _body_z_horizontal(quaternion_xyzw)
         r_zx, r_zy, r_zz = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
         drop = length * r_zz + a * abs(r_zx) + b * abs(r_zy) - length
         return centre, max(drop, 0.0), math.acos(max(-1.0, min(1.0, r_zz)))
@@ -470,40 +477,41 @@ class ReferencePilot:
             # velocity would clip the lead and bring the offset back.
             horizontal = limit_correction_mps(g, mpc_solution.command_mps,
                                               mpc_solution.feedforward_mps, height)
-            if (phase == "touchdown" and self.config.tilt_aware_gear
-                    and tilt_rad > self.config.contact_correction_max_tilt_rad
-                    and gear_height <= g.touchdown_height_m + g.contact_margin_m):
+            # With the tilt-aware gear: the lowest foot is at the pad in the touchdown.
+            on_pad = (phase == "touchdown" and self.config.tilt_aware_gear
+                      and gear_height <= g.touchdown_height_m + g.contact_margin_m)
+            if on_pad and tilt_rad > self.config.contact_correction_max_tilt_rad:
                 # A leaning drone with a foot on the pad: a correction now tilts it about
                 # that foot and can tip it over (a fast circle and a 10 m/s chase did, at
                 # 30 deg), so fly the pad's motion alone and let the descent finish the
                 # contact. A level drone keeps correcting: under a braking rover the
                 # correction is what keeps the feet on the roof.
                 horizontal = np.asarray(mpc_solution.feedforward_mps, dtype=float)
-            press_height = (gear_height if tilt_rad <= self.config.press_by_gear_max_tilt_rad
-                            else height)
-            on_pad = (phase == "touchdown" and self.config.tilt_aware_gear
-                      and gear_height <= g.touchdown_height_m + g.contact_margin_m)
+            tipping = False
             if not on_pad:
                 self.contact_tilt_rad = None
             elif self.contact_tilt_rad is None:
                 self.contact_tilt_rad = tilt_rad
-            elif (self.config.tipping_tilt_rise_rad > 0.0
-                  and tilt_rad > self.contact_tilt_rad + self.config.tipping_tilt_rise_rad):
+            else:
+                tipping = (self.config.tipping_tilt_rise_rad > 0.0 and tilt_rad
+                           > self.contact_tilt_rad + self.config.tipping_tilt_rise_rad)
+            if tipping:
                 # Tipping over a foot: the feet stop with a braking pad while the body goes
                 # on, and a setpoint from the lagging pad-velocity estimate makes the
                 # autopilot lean further to keep accelerating. Command the drone's own
                 # velocity less the thrust's lean (the autopilot levels it) and press.
-                x, y, z, w = (float(q) for q in obs["drone_quaternion_xyzw"])
-                lean = np.array([2.0 * (x * z + w * y), 2.0 * (y * z - w * x)])
+                lean = _body_z_horizontal(obs["drone_quaternion_xyzw"])
                 horizontal = drone_velocity[:2] - self.config.tipping_level_gain_mps * lean
-                press_height = 0.0
+            press_height = (gear_height if tilt_rad <= self.config.press_by_gear_max_tilt_rad
+                            else height)
+            feet_down = tipping or press_height <= g.touchdown_height_m + g.contact_margin_m
             if phase == "track":
                 vz = altitude_hold_mps(g, drone[2], g.target_altitude_m)
             elif phase == "descend" and not recently_seen:
                 vz = reacquire_velocity_mps(g, height)
             elif phase == "descend":
                 vz, descending = descent_velocity_mps(g, aim_error, gear_height)
-            elif (press_height > g.touchdown_height_m + g.contact_margin_m or not recently_seen
+            elif (not feet_down or not recently_seen
                   or (gate_on_velocity
                       and relative_speed >= g.touchdown_max_relative_speed_mps)):
                 # Press only on a contact that vision confirms, and (with the velocity
