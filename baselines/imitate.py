@@ -97,7 +97,8 @@ class Student:
         def make() -> gym.Env:
             return LearnerObservation(gym.make(
                 ENV_ID, obs_mode=config.obs_mode, scenario=first.scenario,
-                tag_source=config.tag_source, overrides=first.overrides or None))
+                tag_source=config.tag_source, overrides=first.overrides or None),
+                extras=config.extras)
 
         # The holder env only gives the model and the statistics their spaces.
         self.holder = VecNormalize(DummyVecEnv([make]), training=True, norm_obs=True,
@@ -188,7 +189,8 @@ class Episodes:
         loss; the student never reads it."""
         env = self.env(scenario, overrides)
         inner = env.unwrapped
-        features = LearnerFeatures(self.config.obs_mode, inner.config.sim.control_dt_s)
+        features = LearnerFeatures(self.config.obs_mode, inner.config.sim.control_dt_s,
+                                   extras=self.config.extras)
         obs, _ = env.reset(seed=seed)
         rows: dict[str, list[np.ndarray]] = defaultdict(list)
         labels: list[np.ndarray] = []

@@ -13,6 +13,7 @@ policy (:mod:`baselines.imitate`). Its sections::
       activation_fn: Tanh
       log_std_init: -2.3           # the action std it is saved with
       norm_obs_keys: [...]         # learner keys normalised by VecNormalize
+      extras: [battery_reserve]    # optional learner features (default: none)
       gamma: 0.995                 # of the VecNormalize return statistics it is saved with
     dagger:
       iterations: 12
@@ -49,14 +50,14 @@ from typing import Any
 import yaml
 
 from uav_land_env import load_config
-from uav_land_env.wrappers import LEARNER_LAYOUTS
+from uav_land_env.wrappers import LEARNER_EXTRAS, LEARNER_LAYOUTS
 
 #: Teachers a recipe may name: the reference policy's command-line names.
 TEACHERS = ("reference", "reference:constant_velocity")
 
 _SECTIONS = {"obs_mode", "tag_source", "teacher", "student", "dagger", "curriculum", "selection",
              "description"}
-_STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma"}
+_STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma", "extras"}
 _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
            "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps",
            "near_pad_weight", "near_pad_distance_m"}
@@ -90,6 +91,7 @@ class ImitationConfig:
     log_std_init: float
     norm_obs_keys: tuple[str, ...]
     gamma: float
+    extras: tuple[str, ...]
     iterations: int
     episodes_per_iteration: int
     teacher_share: tuple[float, ...]
@@ -172,6 +174,10 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         bad = [k for k in keys if k not in layout] if isinstance(keys, list) else keys
         raise ValueError(f"{path}: student.norm_obs_keys has keys that are not in the "
                          f"{obs_mode} learner observation: {bad!r}")
+    extras = student.get("extras", [])
+    if not (isinstance(extras, list) and all(e in LEARNER_EXTRAS for e in extras)):
+        raise ValueError(f"{path}: student.extras must be a list of optional learner "
+                         f"features from {sorted(LEARNER_EXTRAS)}, got {extras!r}")
     dagger = _mapping(f"{path}: dagger", _required(str(path), top, "dagger"), _DAGGER)
     share = dagger.get("teacher_share", [1.0, 0.5, 0.0])
     if not (isinstance(share, list) and share):
@@ -226,6 +232,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
                              student.get("log_std_init", -2.3), -10.0, 2.0),
         norm_obs_keys=tuple(keys),
         gamma=_number(f"{path}: student.gamma", student.get("gamma", 0.995), 0.0, 1.0),
+        extras=tuple(e for e in LEARNER_EXTRAS if e in extras),
         iterations=_number(f"{path}: dagger.iterations", dagger.get("iterations", 10), 1,
                            10_000, integer=True),
         episodes_per_iteration=_number(f"{path}: dagger.episodes_per_iteration",

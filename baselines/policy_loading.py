@@ -33,7 +33,11 @@ from baselines.ppo_config import TRAINABLE_OBS_MODES
 from baselines.training_envs import RL_EXTRA_HINT
 from uav_land_env import ENV_ID
 from uav_land_env.observations import OBSERVATION_LAYOUTS
-from uav_land_env.wrappers import BatchedLearnerFeatures, learner_obs_mode_of
+from uav_land_env.wrappers import (
+    BatchedLearnerFeatures,
+    learner_extras_of,
+    learner_obs_mode_of,
+)
 
 #: The key the camera image adds to ``sensors`` in ``obs_mode="rgb"``.
 _RGB_EXTRA_KEYS = {"camera_image"}
@@ -183,6 +187,13 @@ def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
     model_mode, learner = _model_modes(model.observation_space)
     env_space = env.observation_space
     features = None
+    if learner and learner_extras_of(env_space) != learner_extras_of(model.observation_space) \
+            and learner_obs_mode_of(env_space):
+        raise ValueError(
+            f"the PPO model {str(model_path)!r} reads the optional learner features "
+            f"{list(learner_extras_of(model.observation_space))} but the env's learner "
+            f"observation has {list(learner_extras_of(env_space))}; give the policy the raw "
+            f"observation, or wrap the env in LearnerObservation(env, extras=...) to match")
     if learner and learner_obs_mode_of(env_space) != model_mode:
         env_mode = obs_mode_of(env_space)
         accepted = ("sensors", "rgb") if model_mode == "sensors" else ("state",)
@@ -192,7 +203,8 @@ def load_ppo_policy(path: str | Path, env) -> PPOPolicy:
                 f"obs_mode={model_mode!r} observations but the env gives obs_mode={env_mode!r}; "
                 f"make the env with obs_mode={model_mode!r}")
         features = BatchedLearnerFeatures(model_mode, _control_dt_s(env),
-                                          getattr(env, "num_envs", 1))
+                                          getattr(env, "num_envs", 1),
+                                          extras=learner_extras_of(model.observation_space))
     elif not learner:
         env_mode = obs_mode_of(env_space)
         if model_mode != env_mode:

@@ -42,6 +42,21 @@ pad_velocity_mps                 2      the pad's velocity from successive detec
                                         by an EMA), held while the tag is out of view
 ===============================  =====  ======================================================
 
+Optional features (``extras``), added on request and named in the model's saved space, so
+a model trained without them keeps loading:
+
+===============================  =====  ======================================================
+battery_reserve                  1      the state of charge above the mission's battery guard
+                                        (``BATTERY_GUARD_SOC``), in units of
+                                        ``BATTERY_RESERVE_SCALE`` and clipped to [-1, 1]
+===============================  =====  ======================================================
+
+``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
+normalised over a mixture where most flights carry a full battery, 14.8 % and 15.2 % of
+charge are a hundredth of a standard deviation apart, and a learner cannot see which side
+of the guard it is on. The scaled margin puts the guard at 0 with 0.2 % of charge per
+0.1 unit. It is a fixed function of ``battery_soc``; nothing new is observed.
+
 ``state`` features: ``home_offset_m``, ``drone_velocity_mps``, ``gravity_body``,
 ``drone_angular_velocity_radps``, the autopilot status and battery as above, and
 ``pad_offset_m`` (3, landing point minus drone), ``pad_relative_velocity_mps`` (3),
@@ -80,6 +95,10 @@ GPS_WINDOW_S = 3.0  # rover GPS fixes fitted by a line (1.2 m fixes at 10 Hz: ~0
 PAD_VELOCITY_EMA = 0.15  # the reference system's smoothing of the tag velocity
 PAD_VELOCITY_MAX_GAP_S = 0.5  # detections further apart do not make a velocity sample
 _BIG = 1.0e4
+#: The mission's battery guard (``controllers.mission.MissionConfig.battery_failsafe_soc``):
+#: below it the mission returns home instead of landing.
+BATTERY_GUARD_SOC = 0.15
+BATTERY_RESERVE_SCALE = 0.02  # state of charge per unit of ``battery_reserve``
 
 _COMMON = {
     "home_offset_m": 3,
@@ -122,22 +141,56 @@ LEARNER_LAYOUTS: dict[str, dict[str, int]] = {
     },
 }
 
+#: Optional features of either mode (module docstring), appended after the layout's.
+LEARNER_EXTRAS: dict[str, int] = {"battery_reserve": 1}
 
-def learner_observation_space(obs_mode: str) -> spaces.Dict:
-    """The ``Dict`` space of the learner observation built from ``obs_mode`` observations."""
+
+def _check_extras(extras: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(extras, str) or not all(isinstance(e, str) for e in extras):
+        raise TypeError(f"extras must be a list of feature names, got {extras!r}")
+    unknown = [e for e in extras if e not in LEARNER_EXTRAS]
+    if unknown:
+        raise ValueError(f"unknown learner feature(s) {unknown} in extras; the optional "
+                         f"features are {sorted(LEARNER_EXTRAS)}")
+    # Canonical order, so two spellings of one set build the same buffer.
+    return tuple(e for e in LEARNER_EXTRAS if e in extras)
+
+
+def learner_layout(obs_mode: str, extras: Sequence[str] = ()) -> dict[str, int]:
+    """Key -> size of the learner observation of ``obs_mode`` with the optional ``extras``."""
     if obs_mode not in LEARNER_LAYOUTS:
         raise ValueError(f"the learner observation is built from obs_mode 'sensors' or "
                          f"'state'; got obs_mode={obs_mode!r}")
+    return {**LEARNER_LAYOUTS[obs_mode], **{e: LEARNER_EXTRAS[e] for e in _check_extras(extras)}}
+
+
+def learner_observation_space(obs_mode: str, extras: Sequence[str] = ()) -> spaces.Dict:
+    """The ``Dict`` space of the learner observation built from ``obs_mode`` observations."""
     return spaces.Dict({
         key: spaces.Box(-_BIG, _BIG, (size,), dtype=np.float32)
-        for key, size in LEARNER_LAYOUTS[obs_mode].items()
+        for key, size in learner_layout(obs_mode, extras).items()
     })
 
 
 def learner_obs_mode_of(space: gym.spaces.Space) -> str | None:
-    """``"sensors"`` or ``"state"`` if ``space`` is that mode's learner space, else None."""
+    """``"sensors"`` or ``"state"`` if ``space`` is that mode's learner space (with any
+    optional features), else None."""
     keys = set(getattr(space, "spaces", None) or {})
-    return next((mode for mode, layout in LEARNER_LAYOUTS.items() if set(layout) == keys), None)
+    return next((mode for mode, layout in LEARNER_LAYOUTS.items()
+                 if set(layout) <= keys and keys - set(layout) <= set(LEARNER_EXTRAS)), None)
+
+
+def learner_extras_of(space: gym.spaces.Space) -> tuple[str, ...]:
+    """The optional features a learner space carries (a model's saved space tells which
+    features its observation must be built with)."""
+    keys = set(getattr(space, "spaces", None) or {})
+    return tuple(e for e in LEARNER_EXTRAS if e in keys)
+
+
+def battery_reserve(battery_soc: float) -> float:
+    """The ``battery_reserve`` feature of one state of charge (module docstring)."""
+    margin = (float(battery_soc) - BATTERY_GUARD_SOC) / BATTERY_RESERVE_SCALE
+    return min(1.0, max(-1.0, margin))
 
 
 def heading_action_to_world(action: np.ndarray, yaw_rad: Any) -> np.ndarray:
@@ -181,11 +234,14 @@ class LearnerFeatures:
         obs_mode: the wrapped observations' mode, ``"sensors"`` or ``"state"``.
         control_dt_s: the env's control step (``config.sim.control_dt_s``), for the memory.
         home_xy_m: the home point in the observations' world frame (the env's is the origin).
+        extras: optional features to add (``LEARNER_EXTRAS``), e.g. ``["battery_reserve"]``.
     """
 
     def __init__(self, obs_mode: str, control_dt_s: float,
-                 home_xy_m: tuple[float, float] = (0.0, 0.0)) -> None:
-        self.space = learner_observation_space(obs_mode)
+                 home_xy_m: tuple[float, float] = (0.0, 0.0),
+                 extras: Sequence[str] = ()) -> None:
+        self.extras = _check_extras(extras)
+        self.space = learner_observation_space(obs_mode, self.extras)
         if not (isinstance(control_dt_s, int | float) and control_dt_s > 0):
             raise ValueError(f"control_dt_s must be a positive number, got {control_dt_s!r}")
         self.obs_mode = obs_mode
@@ -193,7 +249,7 @@ class LearnerFeatures:
         self.home_xy_m = (float(home_xy_m[0]), float(home_xy_m[1]))
         self._slices: dict[str, slice] = {}
         offset = 0
-        for key, size in LEARNER_LAYOUTS[obs_mode].items():
+        for key, size in learner_layout(obs_mode, self.extras).items():
             self._slices[key] = slice(offset, offset + size)
             offset += size
         self.size = offset
@@ -216,6 +272,8 @@ class LearnerFeatures:
             self._time_s += self.control_dt_s
         self._started = True
         values = self._sensors(obs) if self.obs_mode == "sensors" else self._state(obs)
+        if self.extras:  # in LEARNER_EXTRAS order, after the layout's features
+            values.append(battery_reserve(obs["battery_soc"][0]))
         buffer = np.asarray(values, dtype=np.float32)
         return {key: buffer[part] for key, part in self._slices.items()}
 
@@ -338,9 +396,11 @@ class BatchedLearnerFeatures:
     form; slot ``i`` is reset where ``episode_start[i]`` is true (``None``: no reset).
     """
 
-    def __init__(self, obs_mode: str, control_dt_s: float, n: int = 1) -> None:
-        self.obs_mode, self.control_dt_s = obs_mode, control_dt_s
-        self.slots = [LearnerFeatures(obs_mode, control_dt_s) for _ in range(n)]
+    def __init__(self, obs_mode: str, control_dt_s: float, n: int = 1,
+                 extras: Sequence[str] = ()) -> None:
+        self.obs_mode, self.control_dt_s, self.extras = obs_mode, control_dt_s, tuple(extras)
+        self.slots = [LearnerFeatures(obs_mode, control_dt_s, extras=self.extras)
+                      for _ in range(n)]
         self.space = self.slots[0].space
 
     def __call__(self, obs: Mapping[str, np.ndarray],
@@ -348,7 +408,8 @@ class BatchedLearnerFeatures:
         batched = np.ndim(obs["battery_soc"]) == 2  # a key of both modes
         n = obs["battery_soc"].shape[0] if batched else 1
         while len(self.slots) < n:
-            self.slots.append(LearnerFeatures(self.obs_mode, self.control_dt_s))
+            self.slots.append(LearnerFeatures(self.obs_mode, self.control_dt_s,
+                                              extras=self.extras))
         starts = (np.zeros(n, dtype=bool) if episode_start is None
                   else np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,)))
         rows = []
@@ -375,15 +436,17 @@ class LearnerObservation(gym.Wrapper):
 
     The wrapped env must have ``obs_mode`` ``"sensors"`` or ``"state"``; the learner
     observation of ``state`` is for state-based RL and debugging (it reads truth).
+    ``extras`` names optional features (``LEARNER_EXTRAS``).
     """
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, extras: Sequence[str] = ()) -> None:
         super().__init__(env)
         obs_mode = getattr(env.unwrapped, "obs_mode", None)
         if obs_mode not in LEARNER_OBS_MODES:
             raise ValueError(f"LearnerObservation wraps an env with obs_mode 'sensors' or "
                              f"'state'; this env has obs_mode={obs_mode!r}")
-        self.features = LearnerFeatures(obs_mode, env.unwrapped.config.sim.control_dt_s)
+        self.features = LearnerFeatures(obs_mode, env.unwrapped.config.sim.control_dt_s,
+                                        extras=extras)
         self.observation_space = self.features.space
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
