@@ -9,7 +9,8 @@ arguments and ``env_kwargs``. This benchmark adds ``vec_env`` (``subprocess`` or
 explores a changed task again) and, in ``env_kwargs``, ``learner_observation`` (``true``:
 the policy sees :class:`uav_land_env.wrappers.LearnerObservation`'s frame-invariant
 features of the ``obs_mode`` observation; ``normalize.norm_obs_keys`` then names keys of
-that space). RL Zoo's ``env_wrapper: uav_land_env.wrappers.LearnerObservation`` means the
+that space; ``learner_extras``, a list such as ``[battery_reserve]``, adds the wrapper's
+optional features, as a model trained with them needs). RL Zoo's ``env_wrapper: uav_land_env.wrappers.LearnerObservation`` means the
 same as ``learner_observation: true``, and a file without ``env_kwargs`` trains the
 registered env's defaults (``sensors``, physical setpoints), as the zoo does: a zoo file
 such as ``configs/zoo/ppo.yml`` is read by both.
@@ -62,7 +63,7 @@ LEARNER_WRAPPER = "uav_land_env.wrappers.LearnerObservation"
 #: ``gym.make("MovingPadLanding-v0")`` builds it for the zoo.
 ZOO_ENV_KWARGS = {"obs_mode": "sensors", "action_scale": "physical"}
 ENV_KWARGS_KEYS = ("obs_mode", "scenario", "tag_source", "action_scale", "overrides",
-                   "max_episode_steps", "learner_observation")
+                   "max_episode_steps", "learner_observation", "learner_extras")
 BASE_KEY = "base"
 STAGE_KEYS = ("start_timesteps", "scenario", "overrides", "max_episode_steps")
 NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "norm_obs_keys",
@@ -236,7 +237,18 @@ def _env_kwargs(where: str, value: Any) -> dict[str, Any]:
            "overrides": dict(value.get("overrides") or {}),
            "max_episode_steps": value.get("max_episode_steps"),
            "learner_observation": _bool(f"{where}.learner_observation",
-                                        value.get("learner_observation", False))}
+                                        value.get("learner_observation", False)),
+           "learner_extras": value.get("learner_extras") or []}
+    extras = out["learner_extras"]
+    if extras:
+        from uav_land_env.wrappers import LEARNER_EXTRAS
+
+        if not (isinstance(extras, list) and all(e in LEARNER_EXTRAS for e in extras)):
+            raise ValueError(f"{where}.learner_extras must be a list of optional learner "
+                             f"features from {sorted(LEARNER_EXTRAS)}, got {extras!r}")
+        if not out["learner_observation"]:
+            raise ValueError(f"{where}.learner_extras needs learner_observation: true (they "
+                             "are features of the learner observation)")
     if out["obs_mode"] not in TRAINABLE_OBS_MODES:
         raise ValueError(f"{where}.obs_mode must be 'state' or 'sensors' (an MLP policy; 'rgb' "
                          f"needs a CNN), got {out['obs_mode']!r}")
@@ -283,7 +295,7 @@ def _observation_keys(where: str, env_kwargs: dict[str, Any]) -> tuple[tuple[str
     except ImportError as error:  # pragma: no cover - the wrapper ships with the env
         raise ValueError(f"{where}.learner_observation needs uav_land_env.wrappers, which "
                          f"does not import here ({error})") from None
-    keys = tuple(learner_observation_space(obs_mode).spaces)
+    keys = tuple(learner_observation_space(obs_mode, env_kwargs["learner_extras"]).spaces)
     return keys, f"learner observation of obs_mode {obs_mode!r}"
 
 

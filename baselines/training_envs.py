@@ -47,18 +47,19 @@ class EpisodeEndInfo(gym.Wrapper):
 def make_env(env_kwargs: Mapping[str, Any]) -> gym.Env:
     """One env from ``env_kwargs``: ``gym.make`` of the env id (``None`` values and empty
     ``overrides`` left out), in :class:`~uav_land_env.wrappers.LearnerObservation` if
-    ``learner_observation`` is true, in :class:`EpisodeEndInfo`."""
+    ``learner_observation`` is true (with ``learner_extras``), in :class:`EpisodeEndInfo`."""
     import uav_land_env  # noqa: F401  (registers the id in subprocesses)
 
     kwargs = {k: v for k, v in env_kwargs.items() if v is not None}
     learner = bool(kwargs.pop("learner_observation", False))
+    extras = list(kwargs.pop("learner_extras", None) or [])
     if not kwargs.get("overrides"):
         kwargs.pop("overrides", None)
     env = gym.make(ENV_ID, **kwargs)
     if learner:
         from uav_land_env.wrappers import LearnerObservation
 
-        env = LearnerObservation(env)
+        env = LearnerObservation(env, extras=extras)
     return EpisodeEndInfo(env)
 
 

@@ -12,9 +12,12 @@ from scipy.spatial.transform import Rotation
 import uav_land_env  # noqa: F401
 from controllers import ReferencePolicy
 from uav_land_env.wrappers import (
+    BATTERY_GUARD_SOC,
     BatchedLearnerFeatures,
     LearnerFeatures,
     LearnerObservation,
+    battery_reserve,
+    learner_extras_of,
     learner_obs_mode_of,
     learner_observation_space,
 )
@@ -185,3 +188,45 @@ def test_the_wrapper_steps_the_env_with_the_world_frame_setpoint():
         wrapped.step(np.zeros(3, np.float32))
     wrapped.close()
     raw_env.close()
+
+
+def test_battery_reserve_puts_the_mission_guard_at_zero():
+    from controllers.mission import MissionConfig
+
+    # The feature's guard is the mission's: the threshold the reference's abort acts on.
+    assert BATTERY_GUARD_SOC == MissionConfig().battery_failsafe_soc
+    assert battery_reserve(0.152) == pytest.approx(0.1)
+    assert battery_reserve(0.148) == pytest.approx(-0.1)
+    assert battery_reserve(1.0) == 1.0 and battery_reserve(0.0) == -1.0
+
+
+def test_optional_features_extend_the_layout_and_are_named_by_the_space():
+    env = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="sensors",
+                                      scenario="low_battery"), extras=["battery_reserve"])
+    plain = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="sensors",
+                                        scenario="low_battery"))
+    obs, _ = env.reset(seed=3)
+    reference, _ = plain.reset(seed=3)
+    assert set(obs) == set(reference) | {"battery_reserve"}
+    for key in reference:  # the layout's own features are unchanged
+        np.testing.assert_array_equal(obs[key], reference[key])
+    soc = float(reference["battery_soc"][0])  # as observed
+    assert obs["battery_reserve"][0] == pytest.approx(battery_reserve(soc), abs=1e-6)
+    assert 0.0 < obs["battery_reserve"][0] < 1.0  # the scenario starts just above the guard
+    assert env.observation_space.contains(obs)
+    assert learner_obs_mode_of(env.observation_space) == "sensors"
+    assert learner_extras_of(env.observation_space) == ("battery_reserve",)
+    assert learner_extras_of(plain.observation_space) == ()
+    batched = BatchedLearnerFeatures("sensors", env.unwrapped.config.sim.control_dt_s,
+                                     extras=["battery_reserve"])
+    raw, _ = plain.env.reset(seed=3)
+    assert batched(raw, episode_start=True)["battery_reserve"][0] == obs["battery_reserve"][0]
+    env.close()
+    plain.close()
+
+
+def test_unknown_optional_features_are_refused():
+    with pytest.raises(ValueError, match=r"unknown learner feature\(s\) \['wind'\].*battery"):
+        LearnerFeatures("sensors", 0.05, extras=["wind"])
+    with pytest.raises(TypeError, match="list of feature names"):
+        learner_observation_space("state", extras="battery_reserve")

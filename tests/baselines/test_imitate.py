@@ -208,3 +208,40 @@ def test_the_teacher_is_the_recipes(tmp_path: Path) -> None:
     assert not episodes.teacher.config.predict_pad_turn  # the seed's pad model
     for env in episodes._envs.values():
         env.close()
+
+
+def test_a_student_with_optional_features_is_trained_and_evaluated_with_them(
+        tmp_path: Path, monkeypatch) -> None:
+    """``student.extras`` adds learner features; the saved model's space names them, and
+    ``ppo:PATH`` builds them for it from the raw sensors observation."""
+    from baselines.evaluate import evaluate
+    from baselines.numpy_actor import NumpyActor
+    from uav_land_env.wrappers import learner_extras_of
+
+    text = TINY.format(obs_mode="sensors").replace(
+        "  net_arch: [16]", "  net_arch: [16]\n  extras: [battery_reserve]")
+    model_path = imitate(_write(tmp_path, text), tmp_path / "out", progress=False,
+                         iterations=1, episodes_per_iteration=1)
+    from stable_baselines3 import PPO
+
+    assert learner_extras_of(PPO.load(str(model_path)).observation_space) == ("battery_reserve",)
+    seen: list[float] = []
+    real_call = NumpyActor.__call__
+
+    def spy(self, observation, *args, **kwargs):
+        seen.append(float(np.asarray(observation["battery_reserve"]).reshape(-1)[0]))
+        return real_call(self, observation, *args, **kwargs)
+
+    monkeypatch.setattr(NumpyActor, "__call__", spy)
+    scenario = _write(tmp_path, "rover:\n  speed_mps: 2.0\ntask:\n  max_rover_distance_m: 12.0\n"
+                      "faults:\n  low_battery:\n    initial_soc: [0.16, 0.16]\n", "short.yaml")
+    (record,) = evaluate(f"ppo:{model_path}", str(scenario), episodes=1, progress=False)
+    # 1 % of charge above the guard is half a unit; the feature is not normalised.
+    assert len(seen) == record.steps and seen[0] == pytest.approx(0.5, abs=0.01)
+
+
+def test_unknown_optional_features_in_a_recipe_are_refused(tmp_path: Path) -> None:
+    text = TINY.format(obs_mode="sensors").replace(
+        "  net_arch: [16]", "  net_arch: [16]\n  extras: [wind]")
+    with pytest.raises(ValueError, match=r"student.extras must be a list.*battery_reserve"):
+        load_imitation_config(_write(tmp_path, text))

@@ -141,6 +141,10 @@ def test_policy_kwargs_string_and_mapping_agree(tmp_path):
         ("  n_epochs: 2", "  n_epochs: [2", r"malformed YAML"),
         ("  n_envs: 1", "  n_envs: 1\n  vec_env: threads",
          r"vec_env must be one of 'subprocess', 'dummy', got 'threads'"),
+        ("    max_episode_steps: 40", "    learner_extras: [battery_reserve]",
+         r"learner_extras needs learner_observation: true"),
+        ("    max_episode_steps: 40", "    learner_observation: true\n    learner_extras: [x]",
+         r"learner_extras must be a list of optional learner features from \['battery_res"),
     ],
 )
 def test_bad_hyperparameters_are_named(tmp_path, old, new, match):
@@ -148,6 +152,19 @@ def test_bad_hyperparameters_are_named(tmp_path, old, new, match):
     assert old in text
     with pytest.raises(ValueError, match=match):
         load_hyperparameters(write(tmp_path, text.replace(old, new, 1)))
+
+
+def test_learner_extras_reach_the_training_env(tmp_path):
+    from baselines.training_envs import make_env, stage_env_kwargs
+
+    text = TINY.format(obs_mode="sensors").replace(
+        "    max_episode_steps: 40",
+        "    learner_observation: true\n    learner_extras: [battery_reserve]")
+    hp = load_hyperparameters(write(tmp_path, text))
+    assert "battery_reserve" in hp["normalize"]["norm_obs_keys"]  # a key of the space
+    env = make_env(stage_env_kwargs(hp, hp["curriculum"][0]))
+    assert "battery_reserve" in env.observation_space.spaces
+    env.close()
 
 
 def test_missing_file_and_train_cli_errors(tmp_path, capsys):
