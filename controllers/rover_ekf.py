@@ -222,7 +222,18 @@ class RoverEkfConfig:
                 raise TypeError(f"{name} must be a bool (true/false), got {value!r}")
 
     def process_noise(self, dt_s: float) -> np.ndarray:
-        """``Q`` for a prediction over ``dt_s`` seconds (diagonal, linear in ``dt_s``)."""
+        """``Q`` for a prediction over ``dt_s`` seconds (diagonal, linear in ``dt_s``).
+
+        The array is cached by ``dt_s`` (the control step repeats); do not modify it."""
+        cached = self.__dict__.get("_process_noise_cache")
+        if cached is not None and cached[0] == dt_s:
+            return cached[1]
+        q = self._process_noise(dt_s)
+        q.flags.writeable = False
+        object.__setattr__(self, "_process_noise_cache", (dt_s, q))
+        return q
+
+    def _process_noise(self, dt_s: float) -> np.ndarray:
         per_step = np.array(
             [
                 self.process_position_variance_m2,
@@ -285,6 +296,13 @@ def _as_vector(name: str, value: object, length: int) -> np.ndarray:
 
     A plain number is accepted where one element is expected.
     """
+    if type(value) is np.ndarray and value.shape == (length,):
+        # The observation's own arrays: a float64 copy, checked element by element (a
+        # numpy reduction costs more than the check for two numbers).
+        array = value.astype(float)
+        if all(math.isfinite(v) for v in array.tolist()):
+            return array
+        raise ValueError(f"{name} must be finite, got {array.tolist()!r}")
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):

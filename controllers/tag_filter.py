@@ -120,7 +120,18 @@ class TagFilterConfig:
         check_range("velocity_smoothing", self.velocity_smoothing, 0.0, 1.0, low_inclusive=False)
 
     def process_noise(self, dt_s: float) -> np.ndarray:
-        """``Q`` over ``dt_s`` seconds for the configured process model."""
+        """``Q`` over ``dt_s`` seconds for the configured process model.
+
+        The array is cached by ``dt_s`` (the control step repeats); do not modify it."""
+        cached = self.__dict__.get("_process_noise_cache")
+        if cached is not None and cached[0] == dt_s:
+            return cached[1]
+        q = self._process_noise(dt_s)
+        q.flags.writeable = False
+        object.__setattr__(self, "_process_noise_cache", (dt_s, q))
+        return q
+
+    def _process_noise(self, dt_s: float) -> np.ndarray:
         if self.process_model == "reference":
             per_step = [self.process_position_variance_m2] * 2 + [
                 self.process_velocity_variance_m2ps2

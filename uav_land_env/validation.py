@@ -20,6 +20,10 @@ def check_finite(name: str, value: Any) -> float:
     passes every ``>= 0`` check, but a generator's ``uniform(-x, x)`` reads the sign and
     refuses ``uniform(0.0, -0.0)``.
     """
+    if type(value) is float:  # the common case, without the ABC check's cost
+        if math.isfinite(value):
+            return value + 0.0
+        raise ValueError(f"{name} must be finite, got {value!r}")
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     try:
