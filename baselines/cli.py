@@ -66,11 +66,26 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             scenarios = args.scenario or ["seed_straight"]
         for scenario in scenarios:
             load_config(scenario)
-        for scenario in tqdm(scenarios, desc="scenarios", disable=len(scenarios) < 2):
-            scenario_records = evaluate(args.policy, scenario, args.episodes, args.seed,
-                                        tag_source=args.tag_source)
+        if args.backend == "ray":
+            from baselines.ray_backend import evaluate_on_ray
+
+            per_scenario = [records for records, _ in evaluate_on_ray(
+                [(args.policy, scenario, args.episodes, args.seed) for scenario in scenarios],
+                tag_source=args.tag_source, address=args.address,
+                episodes_per_task=args.episodes_per_task)]
+        else:
+            if args.address is not None:
+                raise ValueError("--address names a Ray cluster; add --backend ray")
+            per_scenario = (evaluate(args.policy, scenario, args.episodes, args.seed,
+                                     tag_source=args.tag_source)
+                            for scenario in tqdm(scenarios, desc="scenarios",
+                                                 disable=len(scenarios) < 2))
+        for scenario_records in per_scenario:
             records += scenario_records
             summaries.append(summarize(scenario_records))
+    except ImportError as error:  # the Ray extra
+        print(f"uav-land evaluate: error: {error}", file=sys.stderr)
+        return 2
     except (ValueError, TypeError) as error:
         print(f"uav-land evaluate: error: {_one_line(error)}", file=sys.stderr)
         return 2
@@ -218,6 +233,15 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p_eval.add_argument("--name", type=file_stem, default="evaluation",
                         help="file name stem of the outputs, without a folder (default: "
                         "evaluation)")
+    p_eval.add_argument("--backend", default="local", choices=["local", "ray"],
+                        help="local (this process; default) or ray (Ray tasks on a local Ray "
+                        "or, with --address / RAY_ADDRESS, a cluster; needs the [ray] "
+                        "extra). The records are the same")
+    p_eval.add_argument("--address", default=None,
+                        help="with --backend ray: the cluster to join, e.g. 10.0.0.1:6379 "
+                        "(default: RAY_ADDRESS, else a local Ray)")
+    p_eval.add_argument("--episodes-per-task", type=episode_count, default=10,
+                        help="with --backend ray: consecutive seeds per Ray task (default: 10)")
     p_eval.set_defaults(func=_cmd_evaluate)
     # The other commands' modules import matplotlib, torch, OpenCV...: only the command
     # being run has its module imported and its arguments added, so that `uav-land

@@ -18,6 +18,7 @@ as an earlier run left them, so a long report can be built in parts.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -64,6 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tag-source", default="geometric", choices=["geometric", "render"])
     parser.add_argument("--workers", type=positive_int, default=2,
                         help="parallel evaluation processes (default: 2)")
+    parser.add_argument("--backend", default="local", choices=["local", "ray"],
+                        help="local (a process pool of --workers; default) or ray (Ray tasks "
+                        "on a local Ray, or the cluster of --address / RAY_ADDRESS)")
+    parser.add_argument("--address", default=None,
+                        help="with --backend ray: the Ray cluster to join (default: "
+                        "RAY_ADDRESS, else a local Ray with --workers CPUs)")
     parser.add_argument("--only", action="append", choices=LABELS,
                         help="evaluate only this row (repeatable); the other rows are read "
                         "from <out>/eval/<label>/evaluation.json")
@@ -89,8 +96,20 @@ def main(argv: list[str] | None = None) -> int:
     wall: dict[str, float] = {label: 0.0 for label, _, _ in rows}
     label_of = {spec: label for label, spec, _ in rows}
     start = time.perf_counter()
-    done = evaluate_in_parallel([(spec, scenario, n) for _, spec, scenario, n in jobs],
-                                args.workers, args.tag_source)
+    if args.backend == "ray":
+        from baselines.ray_backend import evaluate_on_ray
+
+        address = args.address or os.environ.get("RAY_ADDRESS")
+        finished = evaluate_on_ray([(spec, scenario, n, 0) for _, spec, scenario, n in jobs],
+                                   args.tag_source, address=address,
+                                   num_cpus=None if address else args.workers)
+        done = {(spec, scenario): result
+                for (_, spec, scenario, _), result in zip(jobs, finished, strict=True)}
+    else:
+        if args.address is not None:
+            parser.error("--address names a Ray cluster; add --backend ray")
+        done = evaluate_in_parallel([(spec, scenario, n) for _, spec, scenario, n in jobs],
+                                    args.workers, args.tag_source)
     for (spec, scenario), (records, seconds) in done.items():
         results[(label_of[spec], scenario)] = records
         wall[label_of[spec]] += seconds
@@ -118,11 +137,14 @@ def main(argv: list[str] | None = None) -> int:
         if kept:
             reused = (f"; the other rows ({', '.join(kept)}) are earlier evaluations, read "
                       "from `<out>/eval/<label>/`, whose `evaluation.md` has each one's command")
+    where = f"with {args.workers} worker{'s' if args.workers != 1 else ''}"
+    if args.backend == "ray":
+        where = f"on Ray ({args.address or os.environ.get('RAY_ADDRESS') or where + ', local'})"
     report = (
         f"# Benchmark: every policy on the `{suite.name}` suite\n\n"
         f"`python benchmarks/benchmark_report.py {' '.join(argv or sys.argv[1:])}`"
         f" (commit {facts['commit']}, {facts['cpu_count']} cores; {elapsed / 60:.1f} min wall "
-        f"with {args.workers} worker{'s' if args.workers != 1 else ''}; evaluation time per "
+        f"{where}; evaluation time per "
         f"policy, one core each: {timing}{reused}).\n\n"
         f"Tag source: {args.tag_source}. {suite.description}\n\n{table}"
     )
