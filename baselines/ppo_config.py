@@ -11,8 +11,9 @@ the policy sees :class:`uav_land_env.wrappers.LearnerObservation`'s frame-invari
 features of the ``obs_mode`` observation; ``normalize.norm_obs_keys`` then names keys of
 that space; ``learner_extras``, a list such as ``[battery_reserve]``, adds the wrapper's
 optional features, as a model trained with them needs). RL Zoo's
-``env_wrapper: uav_land_env.wrappers.LearnerObservation`` means the same as ``learner_observation: true``, and a file without ``env_kwargs`` trains the
-registered env's defaults (``sensors``, physical setpoints), as the zoo does: a zoo file
+``env_wrapper: uav_land_env.wrappers.LearnerObservation`` means the same as
+``learner_observation: true``, and a file without ``env_kwargs`` trains the registered
+env's defaults (``sensors``, physical setpoints), as the zoo does: a zoo file
 such as ``configs/zoo/ppo.yml`` is read by both.
 
 ``base: other.yaml`` inside the env-id block (a path relative to the file) inherits that
