@@ -56,9 +56,6 @@ class GuidanceConfig:
       commitment made at the gate is not revoked by the noise of the next measurement.
     * ``gate_approach_gain_per_s``, ``gate_approach_min_mps``: the descent slows into the
       touchdown gate height (``min_mps + gain (h - h_gate)``); 0 gain arrives at full rate.
-    * ``home_blend_radius_m``: the return-to-launch descent blends in between it and
-      ``home_landing_radius_m`` instead of switching on at the landing radius (see
-      :func:`home_velocity_mps`); equal radii give the switch.
     * ``correction_speed_*``, ``reacquire_climb_mps``, ``contact_press_speed_mps``: a
       correction-speed cap near the pad, a climb to re-acquire a lost tag, and pressing the
       feet on the pad after contact (the seed's PX4 LAND + disarm did the latter).
@@ -95,7 +92,6 @@ class GuidanceConfig:
     correction_speed_per_m: float = 0.6
     home_landing_radius_m: float = 0.5
     home_descent_mps: float = 0.7
-    home_blend_radius_m: float = 2.0
     gate_approach_gain_per_s: float = 2.0
     gate_approach_min_mps: float = 0.05
 
@@ -115,11 +111,6 @@ class GuidanceConfig:
                      "funnel_slope", "yaw_rate_limit_radps", "yaw_moving_speed_mps"):
             check_range(f"guidance.{name}", getattr(self, name), 0.0, 100.0)
         check_range("guidance.max_descent_rate_mps", self.max_descent_rate_mps, 0.0, 10.0)
-        if self.home_blend_radius_m < self.home_landing_radius_m:
-            raise ValueError(
-                "guidance.home_blend_radius_m must be at least guidance.home_landing_radius_m "
-                f"({self.home_blend_radius_m:g} < {self.home_landing_radius_m:g}); equal "
-                "radii descend only inside the landing radius")
         check_range("guidance.lookahead_fov_fraction", self.lookahead_fov_fraction, 0.0, 1.0)
         if self.touchdown_abort_error_m <= self.touchdown_max_error_m:
             raise ValueError(
@@ -328,23 +319,11 @@ def yaw_rate_radps(
 def home_velocity_mps(
     config: GuidanceConfig, drone_xyz_m: np.ndarray, home_xy_m: np.ndarray
 ) -> np.ndarray:
-    """Return to launch: fly home at the target altitude, then descend onto it.
-
-    Inside ``home_landing_radius_m`` the drone descends at ``home_descent_mps``; beyond
-    ``home_blend_radius_m`` it holds the target altitude; in between the two vertical
-    commands are blended linearly with the distance, so that the command is continuous in
-    the position: a switch at one radius makes a drone that hovers at about that distance
-    (position noise, wind) alternate between descending and climbing back, and gives a
-    learner imitating this policy contradictory labels for nearly the same state."""
-    distance = float(np.hypot(*(home_xy_m - drone_xyz_m[:2])))
+    """Return to launch: fly home at the target altitude, then descend onto it."""
+    offset = home_xy_m - drone_xyz_m[:2]
     horizontal = chase_velocity_mps(config, drone_xyz_m[:2], home_xy_m, np.zeros(2))
-    hold = altitude_hold_mps(config, float(drone_xyz_m[2]), config.target_altitude_m)
-    inner, outer = config.home_landing_radius_m, config.home_blend_radius_m
-    if distance < inner:
+    if float(np.hypot(*offset)) < config.home_landing_radius_m:
         vz = -config.home_descent_mps
-    elif distance >= outer:
-        vz = hold
     else:
-        descend = (outer - distance) / (outer - inner)
-        vz = descend * -config.home_descent_mps + (1.0 - descend) * hold
+        vz = altitude_hold_mps(config, float(drone_xyz_m[2]), config.target_altitude_m)
     return np.array([horizontal[0], horizontal[1], vz])

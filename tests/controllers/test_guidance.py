@@ -260,25 +260,8 @@ def test_home_descends_only_within_the_landing_radius() -> None:
     np.testing.assert_allclose(near, [-0.18, 0.0, -0.7])
     far = home_velocity_mps(G, np.array([3.0, 4.0, 2.0]), home)
     np.testing.assert_allclose(far, [-1.8, -2.4, 2.0])  # climbs back to 4 m, at most 2 m/s
-    edge = home_velocity_mps(G, np.array([2.0, 0.0, 4.0]), home)  # the blend's outer edge
-    np.testing.assert_allclose(edge, [-1.2, 0.0, 0.0])
-
-
-def test_the_home_descent_blends_in_continuously() -> None:
-    home = np.zeros(2)
-    # Halfway between the landing radius (0.5 m) and the blend radius (2 m), at the target
-    # altitude (hold: 0): half the descent rate.
-    middle = home_velocity_mps(G, np.array([1.25, 0.0, 4.0]), home)
-    assert middle[2] == pytest.approx(-0.35)
-    distances = np.linspace(0.0, 3.0, 601)
-    vz = [home_velocity_mps(G, np.array([d, 0.0, 3.0]), home)[2] for d in distances]
-    assert max(abs(np.diff(vz))) < 0.01  # no step anywhere (the grid is 5 mm)
-    # Equal radii give the switch at the landing radius.
-    switch = dataclasses.replace(G, home_blend_radius_m=G.home_landing_radius_m)
-    assert home_velocity_mps(switch, np.array([0.49, 0.0, 4.0]), home)[2] == -0.7
-    assert home_velocity_mps(switch, np.array([0.5, 0.0, 4.0]), home)[2] == 0.0
-    with pytest.raises(ValueError, match="home_blend_radius_m must be at least"):
-        dataclasses.replace(G, home_blend_radius_m=0.2)
+    edge = home_velocity_mps(G, np.array([0.5, 0.0, 4.0]), home)  # radius is strict
+    np.testing.assert_allclose(edge, [-0.3, 0.0, 0.0])
 
 
 # -- configuration -------------------------------------------------------------------------
