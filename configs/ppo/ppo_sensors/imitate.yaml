@@ -15,6 +15,9 @@ student:
   # imitated behaviour (the mean is what imitation fits).
   log_std_init: -2.3
   gamma: 0.995
+  # The state of charge above the mission's battery guard, scaled so that the guard's
+  # threshold is resolvable (uav_land_env.wrappers); raw, not normalised.
+  extras: [battery_reserve]
   # Every continuous feature; the 0/1 flags (armed, mode, *_new, tag_visible, ids) stay raw.
   norm_obs_keys: [home_offset_m, drone_velocity_mps, gravity_body,
                   drone_angular_velocity_radps, battery_soc, rover_gps_offset_m,
@@ -23,7 +26,7 @@ student:
                   rover_imu_age_s, tag_offset_m, tag_heading, tag_age_s, tag_pixel_center_px,
                   tag_reprojection_error_px, tag_memory_offset_m, pad_velocity_mps]
 dagger:
-  iterations: 10
+  iterations: 12
   episodes_per_iteration: 100
   # By iterations since a mixture component joined: the teacher flies all of its first
   # episodes, half of the next, then the student flies (the teacher still labels).
@@ -54,12 +57,12 @@ curriculum:
       - {scenario: figure8_fast}
       - {scenario: figure8_windy}
     - - {scenario: randomized}
-      - {scenario: straight_10}
+      - {scenario: straight_10, weight: 3.0}
       - {scenario: gusty_touchdown}
       - {scenario: gps_degraded}
       - {scenario: tag_occlusion}
       - {scenario: link_loss}
-      - {scenario: low_battery}
+      - {scenario: low_battery, weight: 3.0}
       - {name: random_windy, scenario: random,
          overrides: {rover.start_distance_range_m: [3.0, 12.0], wind.mean_speed_mps: 5.0,
                      wind.direction_jitter_rad: 3.14159, wind.turbulence: true}}
@@ -71,7 +74,7 @@ curriculum:
                      faults.wheel_odometry_dropout.duration_s: [2.0, 5.0],
                      faults.rover_stop.rate_per_min: 1.0,
                      faults.rover_turn.rate_per_min: 1.0}}
-      - {name: random_low_battery, scenario: random,
+      - {name: random_low_battery, scenario: random, weight: 2.0,
          overrides: {rover.start_distance_range_m: [3.0, 12.0],
                      faults.low_battery.initial_soc: [0.152, 0.165]}}
 selection:

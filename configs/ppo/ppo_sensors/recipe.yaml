@@ -9,7 +9,6 @@ description: >
   checkpoint selected on the whole suite with training seeds.
 model_dir: results/models/ppo_sensors
 parts:
-  # The shipped run was started for 8 of imitate.yaml's 10 iterations (the time of the
-  # session it ran in); the student it selected is iteration 6's. `iterations: 8` runs
-  # the same 8 iterations again.
-  - {name: imitate, kind: imitate, config: imitate.yaml, iterations: 8}
+  # All 12 iterations of imitate.yaml; the shipped student is iteration 10's (the best on
+  # the selection episodes).
+  - {name: imitate, kind: imitate, config: imitate.yaml}
