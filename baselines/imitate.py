@@ -33,7 +33,8 @@ way: the teacher still flies from sensors, the student reads the privileged obse
 Writes into ``out_dir``: ``model.zip`` + ``vecnormalize.npz`` / ``.pkl`` (the selected student,
 loadable by ``--policy ppo:OUT`` and ``uav-land train --init-model``), ``final/`` (the last
 iteration's), ``imitate.json`` (command, settings, per-iteration history) and
-``imitation_curve.png``::
+``imitation_curve.png``; with ``save_dataset`` (``--save-dataset``) also ``dataset.npz``, every
+labelled sample (:func:`load_dataset`), for fitting other students offline::
 
     python -m baselines.imitate --config configs/ppo/ppo_sensors/imitate.yaml --out runs/x
 """
@@ -248,10 +249,12 @@ def imitate(
     episodes_per_iteration: int | None = None,
     progress: bool = True,
     command: str | None = None,
+    save_dataset: bool = False,
 ) -> Path:
     """Train a student by DAgger from the reference policy; returns the selected
     ``model.zip``. ``iterations`` / ``episodes_per_iteration`` override the file's.
-    ``init_model`` is not supported (a DAgger run starts from a fresh network)."""
+    ``init_model`` is not supported (a DAgger run starts from a fresh network).
+    ``save_dataset`` writes the aggregated data, ``dataset.npz``, after every iteration."""
     if init_model is not None:
         raise ValueError("imitate starts from a fresh student; init_model is not supported "
                          "(put the imitate part first in a recipe)")
@@ -273,6 +276,7 @@ def imitate(
     data: dict[str, list[np.ndarray]] = defaultdict(list)
     labels: list[np.ndarray] = []
     pad_distances: list[np.ndarray] = []
+    sample_iterations: list[np.ndarray] = []  # the iteration that collected each sample
     active_since: dict[str, int] = {}
     scenario_of = {c.name: c.scenario for c in config.components}
     level, level_iterations = 0, 0
@@ -305,6 +309,7 @@ def imitate(
                     new_rows[key].append(value)
                 labels.append(episode_labels)
                 pad_distances.append(episode_distances)
+                sample_iterations.append(np.full(len(episode_labels), iteration, np.int32))
                 outcomes[component.name][outcome] += 1
                 if not by_teacher:
                     student_outcomes[component.name][outcome] += 1
@@ -349,6 +354,9 @@ def imitate(
                 "wall_time_s": time.perf_counter() - wall_start,
             }
             history.append(record)
+            if save_dataset:
+                _save_dataset(out / "dataset.npz", data, labels, pad_distances,
+                              sample_iterations)
             _write_record(out, config, command, seed, history, total_steps, wall_start,
                           n_iterations, per_iteration)
             bar.set_postfix(level=level, loss=f"{loss:.3f}",
@@ -362,6 +370,30 @@ def imitate(
         torch.set_num_threads(threads)
     _plot(history, out / "imitation_curve.png")
     return out / "model.zip"
+
+
+def _save_dataset(path: Path, data: dict[str, list[np.ndarray]], labels: list[np.ndarray],
+                  pad_distances: list[np.ndarray], iterations: list[np.ndarray]) -> None:
+    arrays = {f"obs.{key}": np.concatenate(value) for key, value in data.items()}
+    arrays["labels"] = np.concatenate(labels).astype(np.float32)
+    arrays["iteration"] = np.concatenate(iterations)
+    distances = np.concatenate(pad_distances)
+    if len(distances) == len(arrays["labels"]):  # recorded only when the loss is weighted
+        arrays["pad_distance_m"] = distances
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)  # a reader never sees a half-written file
+
+
+def load_dataset(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, Any]]:
+    """``dataset.npz`` of ``imitate(..., save_dataset=True)``: the learner observations
+    (key -> ``(n, size)``), the teacher's labels ``(n, 4)`` in the student's heading frame
+    (m/s, rad/s), and ``{"iteration": (n,), "pad_distance_m": (n,) if recorded}``."""
+    with np.load(Path(path)) as archive:
+        observations = {k.removeprefix("obs."): archive[k] for k in archive.files
+                        if k.startswith("obs.")}
+        extra = {k: archive[k] for k in ("iteration", "pad_distance_m") if k in archive.files}
+        return observations, archive["labels"], extra
 
 
 def _select(episodes: Episodes, student: Student, config: ImitationConfig,
@@ -461,6 +493,9 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
                         help="episodes per iteration (default: the file's)")
     parser.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--save-dataset", action="store_true",
+                        help="also write OUT/dataset.npz, every labelled sample (hundreds "
+                        "of MB for a full recipe), to fit other students offline")
     return parser
 
 
@@ -469,7 +504,7 @@ def run_imitate(args: argparse.Namespace, command: str | None = None) -> int:
     try:
         path = imitate(args.config, args.out, seed=args.seed, iterations=args.iterations,
                        episodes_per_iteration=args.episodes, progress=not args.no_progress,
-                       command=command)
+                       command=command, save_dataset=args.save_dataset)
     except (ValueError, ImportError) as error:
         print(f"imitate: error: {error}", file=sys.stderr)
         return 2

@@ -245,3 +245,22 @@ def test_unknown_optional_features_in_a_recipe_are_refused(tmp_path: Path) -> No
         "  net_arch: [16]", "  net_arch: [16]\n  extras: [wind]")
     with pytest.raises(ValueError, match=r"student.extras must be a list.*battery_reserve"):
         load_imitation_config(_write(tmp_path, text))
+
+
+def test_the_aggregated_dataset_can_be_saved_and_read_back(tmp_path: Path) -> None:
+    from baselines.imitate import load_dataset
+    from uav_land_env.wrappers import LEARNER_LAYOUTS
+
+    out = tmp_path / "out"
+    imitate(_write(tmp_path, TINY.format(obs_mode="sensors")), out, progress=False,
+            save_dataset=True)
+    observations, labels, extra = load_dataset(out / "dataset.npz")
+    record = json.loads((out / "imitate.json").read_text())
+    n = record["history"][-1]["samples"]
+    assert labels.shape == (n, 4) and np.all(np.isfinite(labels))
+    assert set(observations) == set(LEARNER_LAYOUTS["sensors"])
+    assert all(len(v) == n for v in observations.values())
+    # Two iterations of 2 episodes truncated at 40 steps: 80 samples from each.
+    assert np.bincount(extra["iteration"]).tolist() == [80, 80]
+    assert "pad_distance_m" not in extra  # the loss is not weighted in this recipe
+    assert not list(out.glob("*.tmp.npz"))
