@@ -81,6 +81,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from controllers.step_cache import cached_by_step
 from uav_land_env.validation import (
     check_int_range,
     check_non_negative,
@@ -225,13 +226,7 @@ class RoverEkfConfig:
         """``Q`` for a prediction over ``dt_s`` seconds (diagonal, linear in ``dt_s``).
 
         The array is cached by ``dt_s`` (the control step repeats); do not modify it."""
-        cached = self.__dict__.get("_process_noise_cache")
-        if cached is not None and cached[0] == dt_s:
-            return cached[1]
-        q = self._process_noise(dt_s)
-        q.flags.writeable = False
-        object.__setattr__(self, "_process_noise_cache", (dt_s, q))
-        return q
+        return cached_by_step(self, "_process_noise_cache", dt_s, self._process_noise)
 
     def _process_noise(self, dt_s: float) -> np.ndarray:
         per_step = np.array(

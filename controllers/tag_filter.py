@@ -64,6 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from controllers.step_cache import cached_by_step
 from uav_land_env.validation import check_choice, check_non_negative, check_positive, check_range
 
 STATE_DIM = 4
@@ -123,13 +124,7 @@ class TagFilterConfig:
         """``Q`` over ``dt_s`` seconds for the configured process model.
 
         The array is cached by ``dt_s`` (the control step repeats); do not modify it."""
-        cached = self.__dict__.get("_process_noise_cache")
-        if cached is not None and cached[0] == dt_s:
-            return cached[1]
-        q = self._process_noise(dt_s)
-        q.flags.writeable = False
-        object.__setattr__(self, "_process_noise_cache", (dt_s, q))
-        return q
+        return cached_by_step(self, "_process_noise_cache", dt_s, self._process_noise)
 
     def _process_noise(self, dt_s: float) -> np.ndarray:
         if self.process_model == "reference":
