@@ -230,3 +230,12 @@ def test_unknown_optional_features_are_refused():
         LearnerFeatures("sensors", 0.05, extras=["wind"])
     with pytest.raises(TypeError, match="list of feature names"):
         learner_observation_space("state", extras="battery_reserve")
+
+
+def test_every_optional_feature_has_its_computation_and_size():
+    from uav_land_env.wrappers import _EXTRA_FEATURES, LEARNER_EXTRAS
+
+    assert set(_EXTRA_FEATURES) == set(LEARNER_EXTRAS)
+    obs = {"battery_soc": np.array([0.16])}
+    for name, size in LEARNER_EXTRAS.items():
+        assert len(_EXTRA_FEATURES[name](obs)) == size

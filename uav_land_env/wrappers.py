@@ -193,6 +193,12 @@ def battery_reserve(battery_soc: float) -> float:
     return min(1.0, max(-1.0, margin))
 
 
+#: How each optional feature is computed from the raw observation (``LEARNER_EXTRAS`` sizes).
+_EXTRA_FEATURES: dict[str, Any] = {
+    "battery_reserve": lambda obs: [battery_reserve(obs["battery_soc"][0])],
+}
+
+
 def heading_action_to_world(action: np.ndarray, yaw_rad: Any) -> np.ndarray:
     """``[v_forward, v_left, v_up, yaw_rate]`` (one action or ``(n, 4)`` with ``n`` yaws)
     as the env's ENU ``[vx, vy, vz, yaw_rate]``."""
@@ -272,8 +278,8 @@ class LearnerFeatures:
             self._time_s += self.control_dt_s
         self._started = True
         values = self._sensors(obs) if self.obs_mode == "sensors" else self._state(obs)
-        if self.extras:  # in LEARNER_EXTRAS order, after the layout's features
-            values.append(battery_reserve(obs["battery_soc"][0]))
+        for extra in self.extras:  # in LEARNER_EXTRAS order, after the layout's features
+            values += _EXTRA_FEATURES[extra](obs)
         buffer = np.asarray(values, dtype=np.float32)
         return {key: buffer[part] for key, part in self._slices.items()}
 
