@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import Any
 
 from baselines.evaluate import EpisodeRecord, episode_seeds
 
@@ -140,9 +139,3 @@ def evaluate_on_ray(
         out[job] = (out[job][0] + records, out[job][1] + seconds)
     return out
 
-
-def describe_backend(backend: str, address: str | None) -> dict[str, Any]:
-    """What an evaluation record notes about where it ran."""
-    if backend != "ray":
-        return {"backend": backend}
-    return {"backend": "ray", "address": address or os.environ.get("RAY_ADDRESS") or "local"}

@@ -30,7 +30,7 @@ from pathlib import Path
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from baselines.arguments import positive_int  # noqa: E402
-from baselines.ray_backend import _fly_chunk, plan_tasks  # noqa: E402
+from baselines.ray_backend import _fly_chunk, evaluate_on_ray, plan_tasks  # noqa: E402
 from benchmarks._common import (  # noqa: E402
     RESULTS_DIR,
     add_out_argument,
@@ -58,18 +58,18 @@ def _pool_sweep(tasks, workers: int) -> float:
     return time.perf_counter() - start
 
 
-def _ray_sweep(tasks, workers: int) -> tuple[float, float]:
+def _ray_sweep(jobs, episodes_per_task: int, workers: int) -> tuple[float, float]:
+    """The backend itself (``evaluate_on_ray``) on a local Ray started here, so that its
+    start-up can be timed apart."""
     import ray
 
     start = time.perf_counter()
     ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     ready = time.perf_counter()
     try:
-        remote = ray.remote(max_retries=3)(_fly_chunk)
-        refs = [remote.remote(policy, scenario, first, n, "geometric")
-                for _, policy, scenario, first, n in tasks]
-        records = [r for result in ray.get(refs) for r in result[0]]
-        assert len(records) == sum(t[4] for t in tasks)
+        ((records, _),) = evaluate_on_ray(jobs, episodes_per_task=episodes_per_task,
+                                          progress=False)
+        assert len(records) == sum(job[2] for job in jobs)
         end = time.perf_counter()
         return end - start, end - ready
     finally:
@@ -120,12 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=positive_int, default=2)
     add_out_argument(parser)
     args = parser.parse_args(argv)
-    tasks = plan_tasks([("reference", "seed_straight", args.episodes, 0)],
-                       args.episodes_per_task)
+    jobs = [("reference", "seed_straight", args.episodes, 0)]
+    tasks = plan_tasks(jobs, args.episodes_per_task)  # the pool flies the same chunks
     pool_s, ray_s, ray_warm_s = [], [], []
     for _ in range(args.rounds):
         pool_s.append(_pool_sweep(tasks, args.workers))
-        total, warm = _ray_sweep(tasks, args.workers)
+        total, warm = _ray_sweep(jobs, args.episodes_per_task, args.workers)
         ray_s.append(total)
         ray_warm_s.append(warm)
     pool, ray_total, ray_warm = (statistics.median(x) for x in (pool_s, ray_s, ray_warm_s))
