@@ -2,8 +2,8 @@
 
 A hyperparameter file has RL Zoo's layout: one top-level key, the env id, holding
 ``n_timesteps``, ``policy``, ``n_envs``, ``normalize``, ``policy_kwargs``, PPO's keyword
-arguments and ``env_kwargs``. This benchmark adds ``vec_env`` (``subprocess`` or
-``dummy``), ``curriculum`` (stages of scenarios by start timestep), ``eval_freq`` /
+arguments and ``env_kwargs``. This benchmark adds ``vec_env`` (``subprocess``,
+``dummy`` or ``batched``), ``curriculum`` (stages of scenarios by start timestep), ``eval_freq`` /
 ``n_eval_episodes`` / ``eval_scenario``, ``checkpoint_freq``, ``init_log_std`` (with
 ``--init-model``: reset the loaded policy's action log-std, so that a converged model
 explores a changed task again) and, in ``env_kwargs``, ``learner_observation`` (``true``:
@@ -41,7 +41,7 @@ from uav_land_env.observations import OBSERVATION_LAYOUTS
 
 ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
 TRAINABLE_OBS_MODES = ("state", "sensors")
-VEC_ENVS = ("subprocess", "dummy")
+VEC_ENVS = ("subprocess", "dummy", "batched")
 # ----------------------------------------------------------------------------- validation
 _PPO_INT_KEYS = {"n_steps": 2, "batch_size": 2, "n_epochs": 1, "sde_sample_freq": -1}
 _PPO_FLOAT_KEYS = {  # key: (low, high, low inclusive)
@@ -74,9 +74,11 @@ POLICY_KWARGS_KEYS = ("net_arch", "activation_fn", "log_std_init", "ortho_init",
 
 
 def check_vec_env(where: str, value: Any) -> str:
-    """``subprocess`` (SubprocVecEnv: one process per env) or ``dummy`` (DummyVecEnv: all
+    """``subprocess`` (SubprocVecEnv: one process per env), ``dummy`` (DummyVecEnv: all
     envs in the training process, no pipes; faster when an env step costs less than the
-    inter-process round trip, as here with 2 envs on 2 cores)."""
+    inter-process round trip, as here with 2 envs on 2 cores) or ``batched`` (the native
+    vector env, ``uav_land_env.vector_env``, through its SB3 adapter: the same episodes as
+    ``dummy``, without a Gymnasium wrapper stack per env)."""
     if value not in VEC_ENVS:
         raise ValueError(f"{where} must be one of {', '.join(map(repr, VEC_ENVS))}, got "
                          f"{value!r}")

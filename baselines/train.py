@@ -226,7 +226,8 @@ def train(
     action spaces must be this file's.
 
     ``timesteps`` / ``n_envs`` / ``vec_env`` override the file's ``n_timesteps`` /
-    ``n_envs`` (``auto``: one env per core) / ``vec_env`` (``subprocess`` or ``dummy``).
+    ``n_envs`` (``auto``: one env per core) / ``vec_env`` (``subprocess``, ``dummy`` or
+    ``batched``).
     The folder layout is in this module's docstring. With ``subprocess`` and more than one
     env the envs run in SubprocVecEnv worker processes (started by ``forkserver``), so a
     script calling this needs the ``if __name__ == "__main__":`` guard.
@@ -257,7 +258,7 @@ def train(
 
     def build_env(index: int, previous=None):
         venv = make_vec_env(stage_env_kwargs(hp, stages[index]), n_envs,
-                            _env_seed(seed, index), subprocess=in_subprocesses,
+                            _env_seed(seed, index), subprocess=in_subprocesses, vec_env=vec_env,
                             monitor_file=out / "monitor" / f"stage{index}")
         venv = normalized(venv, hp, training=True)
         if previous is not None and hp["normalize"]:
@@ -327,7 +328,8 @@ def train(
         "env_id": ENV_ID,
         "seed": seed,
         "n_envs": n_envs,
-        "vec_env": "SubprocVecEnv" if in_subprocesses else "DummyVecEnv",
+        "vec_env": ("BatchedVecEnv" if vec_env == "batched" else
+                    "SubprocVecEnv" if in_subprocesses else "DummyVecEnv"),
         "timesteps_requested": total,
         "steps": int(model.num_timesteps),
         "wall_time_s": time.perf_counter() - wall_start,
@@ -473,8 +475,9 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="seed of PPO and of the training envs (default: 0)")
     parser.add_argument("--vec-env", choices=VEC_ENVS, default=None,
-                        help="subprocess (one process per env) or dummy (all envs in this "
-                        "process); default: the file's vec_env, else subprocess")
+                        help="subprocess (one process per env), dummy (all envs in this "
+                        "process) or batched (the native vector env, in this process); "
+                        "default: the file's vec_env, else subprocess")
     parser.add_argument("--init-model", default=None,
                         help="start from this saved model (.zip, with its VecNormalize "
                         "statistics beside it) instead of fresh weights")

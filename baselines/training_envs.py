@@ -65,20 +65,28 @@ def make_env(env_kwargs: Mapping[str, Any]) -> gym.Env:
 
 def make_vec_env(
     env_kwargs: Mapping[str, Any], n_envs: int, seed: int, subprocess: bool = True,
-    monitor_file: str | Path | None = None,
+    monitor_file: str | Path | None = None, vec_env: str | None = None,
 ):
     """``n_envs`` envs of :func:`make_env` in a SubprocVecEnv (a lean DummyVecEnv for one
-    env or ``subprocess=False``), in a VecMonitor that logs ``is_success`` (to
-    ``monitor_file`` if given); env ``i``'s first reset uses ``seed + i``."""
+    env or ``subprocess=False``; with ``vec_env="batched"`` the native vector env's SB3
+    adapter, :class:`baselines.batched_vec_env.BatchedVecEnv`, which gives the same), in a
+    VecMonitor that logs ``is_success`` (to ``monitor_file`` if given); env ``i``'s first
+    reset uses ``seed + i``."""
     try:
         from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
 
         from baselines.lean_vec_env import LeanDummyVecEnv
     except ImportError as error:  # pragma: no cover - depends on the extra
         raise ImportError(RL_EXTRA_HINT) from error
-    factories = [partial(make_env, dict(env_kwargs)) for _ in range(n_envs)]
-    # LeanDummyVecEnv: SB3's DummyVecEnv without its deep copies (same results).
-    venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else LeanDummyVecEnv(factories)
+    if vec_env == "batched":
+        from baselines.batched_vec_env import BatchedVecEnv
+
+        venv = BatchedVecEnv(env_kwargs, n_envs)
+    else:
+        factories = [partial(make_env, dict(env_kwargs)) for _ in range(n_envs)]
+        # LeanDummyVecEnv: SB3's DummyVecEnv without its deep copies (same results).
+        venv = (SubprocVecEnv(factories) if subprocess and n_envs > 1
+                else LeanDummyVecEnv(factories))
     if monitor_file is not None:
         Path(monitor_file).parent.mkdir(parents=True, exist_ok=True)
     venv = VecMonitor(venv, str(monitor_file) if monitor_file else None,

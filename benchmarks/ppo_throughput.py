@@ -2,7 +2,8 @@
 
 Trains the shipped PPO configurations for a fixed number of steps (checkpoints and the
 evaluation callback off, so only rollouts and updates are timed) with 1, 2 and 4
-environments, each in SubprocVecEnv worker processes and in one DummyVecEnv process, and,
+environments, each in SubprocVecEnv worker processes, in one DummyVecEnv process and in the
+native vector env (`vec_env: batched`, one process), and,
 side by side in the same run, the bare environment's steps per second in this process
 (random actions, one core): the ratio says how much of the machine PPO's rollout and
 update leave to the simulation. Goal: at least 1,000 env steps/s with 2 environments.

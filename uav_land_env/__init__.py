@@ -6,6 +6,8 @@ Importing the package registers the environment with Gymnasium::
     import uav_land_env  # noqa: F401
 
     env = gym.make("MovingPadLanding-v0", scenario="seed_straight")
+    envs = gym.make_vec("MovingPadLanding-v0", num_envs=16,
+                        vectorization_mode="vector_entry_point")  # one process, batched
 """
 
 from gymnasium.envs.registration import register
@@ -17,6 +19,7 @@ ENV_ID = "MovingPadLanding-v0"
 register(
     id=ENV_ID,
     entry_point="uav_land_env.env:MovingPadLandingEnv",
+    vector_entry_point="uav_land_env.vector_env:MovingPadLandingVectorEnv",
     max_episode_steps=2400,
 )
 

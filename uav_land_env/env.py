@@ -323,6 +323,16 @@ class MovingPadLandingEnv(gym.Env):
             raise RuntimeError(
                 f"the episode has ended ({self._outcome}); call reset() before step()"
             )
+        clipped, n_clipped = self._begin_step(action)
+        self._sim.advance()
+        return self._end_step(clipped, n_clipped)
+
+    def _begin_step(self, action: Any) -> tuple[np.ndarray, int]:
+        """The part of :meth:`step` before the physics: the setpoint reaches the autopilot.
+
+        The batched vector env calls it, advances all its episodes' physics at once, then
+        calls :meth:`_end_step`.
+        """
         action = self._validate_action(action)
         low, high = self.action_space.low, self.action_space.high
         clipped = np.clip(action, low, high)
@@ -330,7 +340,6 @@ class MovingPadLandingEnv(gym.Env):
         if self.action_scale == "normalized":
             clipped = clipped * self._action_high
         self._action_clipped_total += n_clipped
-        cfg = self.config
         sim = self._sim
         ap = sim.autopilot
         now = sim.time_s
@@ -339,7 +348,15 @@ class MovingPadLandingEnv(gym.Env):
             ap.receive_setpoint(now, (float(clipped[0]), float(clipped[1]),
                                       float(clipped[2])), float(clipped[3]))
         ap.update_mode(now, sim.battery.soc)
-        sim.advance()
+        return clipped, n_clipped
+
+    def _end_step(
+        self, clipped: np.ndarray, n_clipped: int
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """The part of :meth:`step` after the physics: sensors, observation, reward, outcome."""
+        cfg = self.config
+        sim = self._sim
+        ap = sim.autopilot
         self._steps += 1
         rng = self.np_random
         dt = cfg.sim.control_dt_s

@@ -140,7 +140,7 @@ def test_policy_kwargs_string_and_mapping_agree(tmp_path):
         ("MovingPadLanding-v0:", "MovingPadLanding-v1:", r"one top-level key, the env id"),
         ("  n_epochs: 2", "  n_epochs: [2", r"malformed YAML"),
         ("  n_envs: 1", "  n_envs: 1\n  vec_env: threads",
-         r"vec_env must be one of 'subprocess', 'dummy', got 'threads'"),
+         r"vec_env must be one of 'subprocess', 'dummy', 'batched', got 'threads'"),
         ("    max_episode_steps: 40", "    learner_extras: [battery_reserve]",
          r"learner_extras needs learner_observation: true"),
         ("    max_episode_steps: 40", "    learner_observation: true\n    learner_extras: [x]",
@@ -535,3 +535,27 @@ def test_train_finds_the_packaged_hyperparameter_files_by_name():
         hyperparameter_path("ppo_stat")
     with pytest.raises(ValueError, match="does not exist"):
         load_hyperparameters("nowhere/ppo_state.yaml")
+
+
+def test_batched_vec_env_trains_the_same_model_as_dummy(tmp_path):
+    # The native vector env's adapter feeds PPO the same episodes as a DummyVecEnv, so the
+    # same seed gives the same weights.
+    pytest.importorskip("stable_baselines3", reason="PPO training needs the [rl] extra")
+    import torch
+
+    from baselines import train as train_module
+
+    config = write(tmp_path, TINY.format(obs_mode="state"), "state.yaml")
+    for vec_env in ("dummy", "batched"):
+        with contextlib.redirect_stderr(io.StringIO()):
+            path = train_module.train(config, out_dir=tmp_path / vec_env, seed=3, n_envs=2,
+                                      vec_env=vec_env, progress=False)
+        record = json.loads((path.parent / "training.json").read_text())
+        assert record["vec_env"] == {"dummy": "DummyVecEnv", "batched": "BatchedVecEnv"}[vec_env]
+    from stable_baselines3 import PPO
+
+    a = PPO.load(tmp_path / "dummy" / "model.zip", device="cpu").policy.state_dict()
+    b = PPO.load(tmp_path / "batched" / "model.zip", device="cpu").policy.state_dict()
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
