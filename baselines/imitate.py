@@ -59,6 +59,7 @@ import numpy as np
 from baselines.action_fit import fit_action_mean
 from baselines.evaluate import ABORT_SCENARIOS
 from baselines.imitation_config import ImitationConfig, MixtureComponent, load_imitation_config
+from baselines.imitation_flights import Flight, FlightPool
 from baselines.normalization import save_statistics
 from uav_land_env import ENV_ID
 from uav_land_env.wrappers import (
@@ -250,14 +251,19 @@ def imitate(
     progress: bool = True,
     command: str | None = None,
     save_dataset: bool = False,
+    workers: int = 1,
 ) -> Path:
     """Train a student by DAgger from the reference policy; returns the selected
     ``model.zip``. ``iterations`` / ``episodes_per_iteration`` override the file's.
     ``init_model`` is not supported (a DAgger run starts from a fresh network).
-    ``save_dataset`` writes the aggregated data, ``dataset.npz``, after every iteration."""
+    ``save_dataset`` writes the aggregated data, ``dataset.npz``, after every iteration.
+    ``workers`` > 1 flies the episodes in that many processes
+    (:mod:`baselines.imitation_flights`); the student and its record are the same."""
     if init_model is not None:
         raise ValueError("imitate starts from a fresh student; init_model is not supported "
                          "(put the imitate part first in a recipe)")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
     import torch
     from tqdm import tqdm
 
@@ -287,6 +293,17 @@ def imitate(
     total_steps = 0
     bar = tqdm(total=n_iterations * per_iteration, desc="DAgger episodes", disable=not progress,
                dynamic_ncols=True)
+    pool = (FlightPool(config_path, seed, workers, out / ".student_weights.pt")
+            if workers > 1 else None)
+
+    def fly_all(flights: list[Flight]):
+        """The episodes' results in order (in this process, or the pool's)."""
+        if pool is None:
+            return (episodes.fly(f.scenario, f.overrides, f.seed, student,
+                                 by_teacher=f.by_teacher, label=f.label) for f in flights)
+        pool.publish(student)
+        return pool.fly(flights)
+
     try:
         for iteration in range(n_iterations):
             active = [c for c in config.components if c.level <= level]
@@ -295,15 +312,18 @@ def imitate(
             outcomes: dict[str, Counter] = defaultdict(Counter)
             student_outcomes: dict[str, Counter] = defaultdict(Counter)
             new_rows: dict[str, list[np.ndarray]] = defaultdict(list)
+            plan = []
             for component in _allocate(active, failure, per_iteration, rng):
                 age = iteration - active_since[component.name]
                 share = config.teacher_share[min(age, len(config.teacher_share) - 1)]
                 by_teacher = bool(rng.random() < share)
-                outcome, _, rows, episode_labels, episode_distances = episodes.fly(
+                plan.append((component, Flight(
                     component.scenario, component.overrides,
-                    IMITATION_SEED_BASE + 100_000 * seed + episode_index, student,
-                    by_teacher=by_teacher, label=True)
+                    IMITATION_SEED_BASE + 100_000 * seed + episode_index, by_teacher, True)))
                 episode_index += 1
+            results = fly_all([flight for _, flight in plan])
+            for (component, flight), result in zip(plan, results, strict=True):
+                outcome, _, rows, episode_labels, episode_distances = result
                 total_steps += len(episode_labels)
                 for key, value in rows.items():
                     new_rows[key].append(value)
@@ -311,7 +331,7 @@ def imitate(
                 pad_distances.append(episode_distances)
                 sample_iterations.append(np.full(len(episode_labels), iteration, np.int32))
                 outcomes[component.name][outcome] += 1
-                if not by_teacher:
+                if not flight.by_teacher:
                     student_outcomes[component.name][outcome] += 1
                 bar.update(1)
             batch = {k: np.concatenate(v) for k, v in new_rows.items()}
@@ -338,7 +358,7 @@ def imitate(
                      and student_success >= config.advance_at_success)
                     or level_iterations >= config.max_iterations_per_level):
                 level, level_iterations, advanced = level + 1, 0, True
-            selection = _select(episodes, student, config, seed)
+            selection = _select(fly_all, config, seed)
             score = (selection["mean_success"], -selection["median_touchdown_error_m"])
             is_best = best is None or score > best
             if is_best:
@@ -365,6 +385,8 @@ def imitate(
         student.save(out / "final")
     finally:
         bar.close()
+        if pool is not None:
+            pool.close()
         episodes.close()
         student.close()
         torch.set_num_threads(threads)
@@ -396,16 +418,19 @@ def load_dataset(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray, d
         return observations, archive["labels"], extra
 
 
-def _select(episodes: Episodes, student: Student, config: ImitationConfig,
-            seed: int) -> dict[str, Any]:
-    """The student alone on every selection scenario, on selection seeds."""
+def _select(fly_all, config: ImitationConfig, seed: int) -> dict[str, Any]:
+    """The student alone on every selection scenario, on selection seeds (``fly_all``
+    flies a list of :class:`Flight` s and yields their results in order)."""
+    flights = [Flight(scenario, {}, SELECTION_SEED_BASE + 10_000 * seed + 100 * index + k,
+                      by_teacher=False, label=False)
+               for index, scenario in enumerate(config.selection_scenarios)
+               for k in range(config.selection_episodes)]
+    results = iter(fly_all(flights))
     per_scenario, errors = {}, []
-    for index, scenario in enumerate(config.selection_scenarios):
+    for scenario in config.selection_scenarios:
         outcomes = Counter()
-        for k in range(config.selection_episodes):
-            outcome, error, _, _, _ = episodes.fly(
-                scenario, {}, SELECTION_SEED_BASE + 10_000 * seed + 100 * index + k, student,
-                by_teacher=False, label=False)
+        for _ in range(config.selection_episodes):
+            outcome, error, _, _, _ = next(results)
             outcomes[outcome] += 1
             if error is not None:
                 errors.append(error)
@@ -496,6 +521,9 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
     parser.add_argument("--save-dataset", action="store_true",
                         help="also write OUT/dataset.npz, every labelled sample (hundreds "
                         "of MB for a full recipe), to fit other students offline")
+    parser.add_argument("--workers", type=positive_int, default=1,
+                        help="processes that fly the episodes (default: 1, this one); the "
+                        "student is the same for any number")
     return parser
 
 
@@ -504,7 +532,8 @@ def run_imitate(args: argparse.Namespace, command: str | None = None) -> int:
     try:
         path = imitate(args.config, args.out, seed=args.seed, iterations=args.iterations,
                        episodes_per_iteration=args.episodes, progress=not args.no_progress,
-                       command=command, save_dataset=args.save_dataset)
+                       command=command, save_dataset=args.save_dataset,
+                       workers=args.workers)
     except (ValueError, ImportError) as error:
         print(f"imitate: error: {error}", file=sys.stderr)
         return 2

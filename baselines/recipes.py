@@ -282,7 +282,7 @@ def _command(part: RecipePart, out_dir: Path, init_model: Path | None,
         words += ["--init-model", _shown(init_model)]
     flags = {"timesteps": "--timesteps", "n_envs": "--n-envs", "vec_env": "--vec-env",
              "iterations": "--iterations", "episodes": "--episodes", "epochs": "--epochs",
-             "seed": "--seed"}
+             "seed": "--seed", "workers": "--workers"}
     for key, flag in flags.items():
         if key in arguments:
             words += [flag, str(arguments[key])]
@@ -294,14 +294,19 @@ def _command(part: RecipePart, out_dir: Path, init_model: Path | None,
 
 
 def plan_recipe(recipe: Recipe, out_dir: str | Path,
-                timesteps_scale: float = 1.0) -> list[PlannedPart]:
-    """Each part's output folder, initial model (the previous part's output) and call."""
+                timesteps_scale: float = 1.0, workers: int = 1) -> list[PlannedPart]:
+    """Each part's output folder, initial model (the previous part's output) and call;
+    ``workers`` > 1 flies the imitation parts' episodes in that many processes (the same
+    students)."""
     timesteps_scale = _positive_float("timesteps_scale", timesteps_scale)
+    workers = check_int("workers", workers, 1)
     out = Path(out_dir)
     planned: list[PlannedPart] = []
     for part in recipe.parts:
         init_model = planned[-1].output_model if planned else None
         arguments = _budget(part, timesteps_scale)
+        if part.kind == "imitate" and workers > 1:
+            arguments["workers"] = workers
         part_out = out / part.name
         planned.append(PlannedPart(part, part_out, init_model, arguments,
                                    _command(part, part_out, init_model, arguments)))
@@ -346,7 +351,7 @@ def _run_part(step: PlannedPart, progress: bool) -> Path:
     return imitate(part.config, step.out_dir, init_model=step.init_model,
                    seed=args.get("seed", 0), iterations=args.get("iterations"),
                    episodes_per_iteration=args.get("episodes"), progress=progress,
-                   command=step.command)
+                   command=step.command, workers=args.get("workers", 1))
 
 
 def _steps(step: PlannedPart) -> int | None:
@@ -379,11 +384,12 @@ def _handed_on(step: PlannedPart, log: Callable[[str], None]) -> Path:
 
 
 def run_recipe(recipe: Recipe, out_dir: str | Path, timesteps_scale: float = 1.0,
-               progress: bool = True, log: Callable[[str], None] = print) -> Path:
+               progress: bool = True, log: Callable[[str], None] = print,
+               workers: int = 1) -> Path:
     """Run the recipe's parts in order (see the module docstring); returns
     ``<out>/model.zip``. ``<out>/reproduce.json`` is rewritten after every part."""
     out = Path(out_dir)
-    planned = plan_recipe(recipe, out, timesteps_scale)
+    planned = plan_recipe(recipe, out, timesteps_scale, workers)
     out.mkdir(parents=True, exist_ok=True)
     record: dict[str, Any] = {
         "agent": recipe.name, "recipe": str(recipe.path), "description": recipe.description,
@@ -438,6 +444,8 @@ def _positive_scale(text: str) -> float:
 
 def add_reproduce_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Arguments of ``uav-land reproduce``."""
+    from baselines.arguments import positive_int
+
     parser.add_argument("agent", nargs="?",
                         help="a shipped agent (--list shows them) or a recipe folder")
     parser.add_argument("--list", action="store_true", help="list the shipped recipes")
@@ -450,6 +458,9 @@ def add_reproduce_arguments(parser: argparse.ArgumentParser) -> argparse.Argumen
                         help="multiply every part's budget (train steps, distill episodes) "
                         "by this, e.g. 0.01 for a quick run of the whole chain (default: 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--workers", type=positive_int, default=1,
+                        help="processes that fly the imitation parts' episodes (default: 1); "
+                        "the model is the same for any number")
     return parser
 
 
@@ -467,11 +478,12 @@ def run_reproduce(args: argparse.Namespace) -> int:
                              f"them: {', '.join(available_recipes())})")
         recipe = load_recipe(args.agent)
         out = Path(args.out) if args.out else DEFAULT_OUT / recipe.name
-        planned = plan_recipe(recipe, out, args.timesteps_scale)
+        planned = plan_recipe(recipe, out, args.timesteps_scale, args.workers)
         if args.dry_run:
             print(describe_plan(recipe, planned, out))
             return 0
-        model = run_recipe(recipe, out, args.timesteps_scale, progress=not args.no_progress)
+        model = run_recipe(recipe, out, args.timesteps_scale, progress=not args.no_progress,
+                           workers=args.workers)
     except (ValueError, ImportError) as error:
         print(f"uav-land reproduce: error: {error}", file=sys.stderr)
         return 2

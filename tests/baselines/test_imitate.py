@@ -264,3 +264,26 @@ def test_the_aggregated_dataset_can_be_saved_and_read_back(tmp_path: Path) -> No
     assert np.bincount(extra["iteration"]).tolist() == [80, 80]
     assert "pad_distance_m" not in extra  # the loss is not weighted in this recipe
     assert not list(out.glob("*.tmp.npz"))
+
+
+def test_worker_processes_train_the_same_student(tmp_path: Path) -> None:
+    # Two processes fly the episodes; the aggregated data, the fits and the selection are
+    # the ones of a single process, so the weights and the history match.
+    import torch
+    from stable_baselines3 import PPO
+
+    config = _write(tmp_path, TINY.format(obs_mode="sensors"))
+    records = {}
+    for workers in (1, 2):
+        model = imitate(config, tmp_path / f"w{workers}", progress=False, workers=workers)
+        records[workers] = json.loads((model.parent / "imitate.json").read_text())
+        assert not (model.parent / ".student_weights.pt").exists()
+    a = PPO.load(tmp_path / "w1" / "model.zip", device="cpu").policy.state_dict()
+    b = PPO.load(tmp_path / "w2" / "model.zip", device="cpu").policy.state_dict()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    for one, two in zip(records[1]["history"], records[2]["history"], strict=True):
+        for key in ("samples", "loss", "outcomes", "student_outcomes", "selection"):
+            assert one[key] == two[key], key
+    with pytest.raises(ValueError, match="workers"):
+        imitate(config, tmp_path / "w0", progress=False, workers=0)

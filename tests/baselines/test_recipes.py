@@ -255,10 +255,10 @@ def test_imitate_parts_are_dispatched_to_baselines_imitate(tmp_path, monkeypatch
     calls = []
 
     def fake_imitate(config_path, out_dir, init_model=None, seed=0, iterations=None,
-                     episodes_per_iteration=None, progress=True, command=None):
+                     episodes_per_iteration=None, progress=True, command=None, workers=1):
         calls.append(dict(config=Path(config_path).name, init_model=init_model, seed=seed,
                           iterations=iterations, episodes=episodes_per_iteration,
-                          command=command))
+                          command=command, workers=workers))
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         (Path(out_dir) / "model.zip").write_bytes(b"student")
         (Path(out_dir) / "vecnormalize.pkl").write_bytes(b"stats")
@@ -279,8 +279,15 @@ def test_imitate_parts_are_dispatched_to_baselines_imitate(tmp_path, monkeypatch
     model = run_recipe(recipe, tmp_path / "out", timesteps_scale=0.05, progress=False,
                        log=lambda _: None)
     assert calls == [dict(config="imitate.yaml", init_model=None, seed=4, iterations=2,
-                          episodes=5, command=planned[0].command)]
+                          episodes=5, command=planned[0].command, workers=1)]
     assert model.read_bytes() == b"student"
+    # --workers reaches the imitation part and its shown command.
+    calls.clear()
+    planned = plan_recipe(recipe, tmp_path / "out2", timesteps_scale=0.05, workers=2)
+    assert planned[0].command.endswith("--workers 2 --out " + planned[0].command.split()[-1])
+    run_recipe(recipe, tmp_path / "out2", timesteps_scale=0.05, progress=False,
+               log=lambda _: None, workers=2)
+    assert calls[0]["workers"] == 2
     assert (model.parent / "vecnormalize.pkl").read_bytes() == b"stats"
     record = json.loads((model.parent / "reproduce.json").read_text())
     assert record["parts"][0]["steps"] == 77 and (model.parent / "imitate.json").is_file()
