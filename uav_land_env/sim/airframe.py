@@ -145,12 +145,18 @@ class Airframe:
 
     def step_motors(self, commands_n: tuple[float, float, float, float] | list[float]) -> None:
         """Advance the motor lag by one physics step towards the (saturated) commands."""
-        a = self._alpha
+        a, m = self._alpha, self._max_n
         t = self.motor_thrusts_n
-        for i in range(4):
-            c = commands_n[i]
-            c = 0.0 if c < 0.0 else (self._max_n if c > self._max_n else c)
-            t[i] += a * (c - t[i])
+        c0, c1, c2, c3 = commands_n
+        # Unrolled over the four motors (240 times per simulated second).
+        c0 = 0.0 if c0 < 0.0 else (m if c0 > m else c0)
+        c1 = 0.0 if c1 < 0.0 else (m if c1 > m else c1)
+        c2 = 0.0 if c2 < 0.0 else (m if c2 > m else c2)
+        c3 = 0.0 if c3 < 0.0 else (m if c3 > m else c3)
+        t[0] += a * (c0 - t[0])
+        t[1] += a * (c1 - t[1])
+        t[2] += a * (c2 - t[2])
+        t[3] += a * (c3 - t[3])
 
     def body_wrench_flu(self) -> tuple[float, float, float, float]:
         """``(thrust_n, torque_x, torque_y, torque_z)`` in body FLU from the motor thrusts.

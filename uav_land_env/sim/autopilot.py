@@ -357,14 +357,19 @@ class Autopilot:
         yaw = math.atan2(r10, r00)
 
         # ---- outer loop: velocity setpoint for the current mode
-        vsn, vse, vsd, yaw_rate_sp = self._velocity_setpoint(pn, pe, pd, vn, ve, vd)
+        if self.mode == FlightMode.OFFBOARD:  # _velocity_setpoint's offboard case, inline
+            vsn, vse, vsd = self._velocity_sp_ned
+            yaw_rate_sp = self._yaw_rate_sp_ned
+        else:
+            vsn, vse, vsd, yaw_rate_sp = self._velocity_setpoint(pn, pe, pd, vn, ve, vd)
         h_speed = math.hypot(vsn, vse)
         if h_speed > cfg.max_horizontal_speed_mps:
             k = cfg.max_horizontal_speed_mps / h_speed
             vsn, vse = vsn * k, vse * k
         vsd = -cfg.max_up_speed_mps if vsd < -cfg.max_up_speed_mps else vsd
         vsd = cfg.max_down_speed_mps if vsd > cfg.max_down_speed_mps else vsd
-        yaw_rate_sp = _limit(yaw_rate_sp, cfg.max_yaw_rate_radps)
+        lim = cfg.max_yaw_rate_radps
+        yaw_rate_sp = -lim if yaw_rate_sp < -lim else (lim if yaw_rate_sp > lim else yaw_rate_sp)
 
         # ---- velocity PID -> acceleration setpoint (NED)
         en, ee, ed = vsn - vn, vse - ve, vsd - vd
@@ -409,10 +414,13 @@ class Autopilot:
         # Integrate only when not saturated (PX4's anti-reset-windup).
         if not tilt_limited:
             lim = cfg.max_horizontal_speed_mps
-            vi[0] = _limit(vi[0] + cfg.velocity_i_xy * en * dt, lim)
-            vi[1] = _limit(vi[1] + cfg.velocity_i_xy * ee * dt, lim)
+            v = vi[0] + cfg.velocity_i_xy * en * dt
+            vi[0] = -lim if v < -lim else (lim if v > lim else v)
+            v = vi[1] + cfg.velocity_i_xy * ee * dt
+            vi[1] = -lim if v < -lim else (lim if v > lim else v)
         if not thrust_saturated:
-            vi[2] = _limit(vi[2] + cfg.velocity_i_z * ed * dt, GRAVITY_MPS2)
+            v, g = vi[2] + cfg.velocity_i_z * ed * dt, GRAVITY_MPS2
+            vi[2] = -g if v < -g else (g if v > g else v)
 
         # ---- attitude setpoint from body z and yaw (PX4 bodyzToAttitude)
         yaw_sp = wrap_angle_fast(self._yaw_sp_ned + yaw_rate_sp * dt)
@@ -448,9 +456,11 @@ class Autopilot:
         p_sp = s * kp_rp * ex + r20 * yaw_rate_sp
         q_sp = s * kp_rp * ey + r21 * yaw_rate_sp
         r_sp = s * kp_y * ez + r22 * yaw_rate_sp
-        p_sp = _limit(p_sp, cfg.max_rate_roll_pitch_radps)
-        q_sp = _limit(q_sp, cfg.max_rate_roll_pitch_radps)
-        r_sp = _limit(r_sp, cfg.max_rate_yaw_radps)
+        lim = cfg.max_rate_roll_pitch_radps
+        p_sp = -lim if p_sp < -lim else (lim if p_sp > lim else p_sp)
+        q_sp = -lim if q_sp < -lim else (lim if q_sp > lim else q_sp)
+        lim = cfg.max_rate_yaw_radps
+        r_sp = -lim if r_sp < -lim else (lim if r_sp > lim else r_sp)
 
         # ---- body-rate PID -> torque (FRD)
         e0, e1, e2 = p_sp - rate_p, q_sp - rate_q, r_sp - rate_r
@@ -461,11 +471,17 @@ class Autopilot:
         ty = jy * (cfg.rate_p_roll_pitch * e1 + ri[1] + kd * (e1 - le[1]))
         tz = jz * (cfg.rate_p_yaw * e2 + ri[2])
         le[0], le[1], le[2] = e0, e1, e2
-        ri[0] = _limit(ri[0] + cfg.rate_i_roll_pitch * e0 * dt, 5.0)
-        ri[1] = _limit(ri[1] + cfg.rate_i_roll_pitch * e1 * dt, 5.0)
-        ri[2] = _limit(ri[2] + cfg.rate_i_yaw * e2 * dt, 5.0)
+        v = ri[0] + cfg.rate_i_roll_pitch * e0 * dt
+        ri[0] = -5.0 if v < -5.0 else (5.0 if v > 5.0 else v)
+        v = ri[1] + cfg.rate_i_roll_pitch * e1 * dt
+        ri[1] = -5.0 if v < -5.0 else (5.0 if v > 5.0 else v)
+        v = ri[2] + cfg.rate_i_yaw * e2 * dt
+        ri[2] = -5.0 if v < -5.0 else (5.0 if v > 5.0 else v)
 
-        self._update_land_detector(vd)
+        if self.mode == FlightMode.OFFBOARD:  # _update_land_detector's offboard case
+            self._land_detect_s = 0.0
+        else:
+            self._update_land_detector(vd)
         return self._mix(thrust_n, tx, ty, tz)
 
     def _velocity_setpoint(
