@@ -7,7 +7,7 @@ Importing the package registers the environment with Gymnasium::
 
     env = gym.make("MovingPadLanding-v0", scenario="seed_straight")
     envs = gym.make_vec("MovingPadLanding-v0", num_envs=16,
-                        vectorization_mode="vector_entry_point")  # one process, batched
+                        vectorization_mode="vector_entry_point")  # all in this process
 """
 
 from gymnasium.envs.registration import register
