@@ -125,8 +125,7 @@ def test_bad_bases_are_named(tmp_path, text, match):
 # ----------------------------------------------------------------------------- shipped recipes
 #: Standard-suite scenarios a shipped student's recipe does not train or select on yet.
 NOT_YET_IN_THE_STUDENTS = {
-    "ppo_state": {"circle_fast", "figure8_fast", "straight_10", "gusty_touchdown",
-                  "figure8_windy"},
+    "ppo_state": set(),
     "ppo_sensors": set(),
 }
 
@@ -142,8 +141,7 @@ def test_shipped_recipes_are_one_imitation_over_the_whole_suite(agent):
     config = load_imitation_config(recipe.parts[0].config)
     assert config.obs_mode == agent.removeprefix("ppo_")
     # The mixture covers every scenario of the standard suite, and the checkpoint is
-    # selected on all of them; PPO-state still lacks the reference-envelope scenarios,
-    # which joined the suite after it was trained (a known gap: its retraining adds them).
+    # selected on all of them (NOT_YET_IN_THE_STUDENTS names any a shipped agent lacks).
     suite = set(load_suite("standard").scenarios) - NOT_YET_IN_THE_STUDENTS[agent]
     assert suite <= {c.scenario for c in config.components}
     assert set(config.selection_scenarios) == suite

@@ -1,16 +1,13 @@
 description: >
-  PPO-state, part 1: DAgger from the reference policy. The student is an SB3 PPO actor on
-  the frame-invariant learner observation built from the privileged state observation
-  (truth); the reference policy flies from the sensors observation and labels every state
-  the student visits. The mixture covers the standard suite: every trajectory kind, speeds to
+  PPO-state: DAgger from the reference policy (its pad-motion default). The student is an SB3 PPO
+  actor on the frame-invariant learner observation built from the privileged state
+  observation (truth); the reference policy flies from the sensors observation and labels
+  every state the student visits. The mixture covers the standard suite: every trajectory kind, speeds to
   3.5 m/s, start bearings all round home, wind, randomisation, every fault kind and
   low-battery starts that must end in an abort.
 obs_mode: state
 tag_source: geometric
-# The teacher this shipped model learned from: the seed's constant-velocity pad model,
-# the reference policy's default when it was trained (the default is now the pad-motion
-# model).
-teacher: reference:constant_velocity
+teacher: reference
 student:
   net_arch: [256, 256]
   activation_fn: Tanh
@@ -18,13 +15,16 @@ student:
   # imitated behaviour (the mean is what imitation fits).
   log_std_init: -2.3
   gamma: 0.995
+  # The state of charge above the mission's battery guard, scaled so that the guard's
+  # threshold is resolvable (uav_land_env.wrappers); raw, not normalised.
+  extras: [battery_reserve]
   # Every continuous feature; the 0/1 flags (armed, mode) stay raw.
   norm_obs_keys: [home_offset_m, drone_velocity_mps, gravity_body,
                   drone_angular_velocity_radps, battery_soc, pad_offset_m,
                   pad_relative_velocity_mps, pad_velocity_mps, pad_heading,
                   rover_yaw_rate_radps]
 dagger:
-  iterations: 10
+  iterations: 12
   episodes_per_iteration: 100
   # By iterations since a mixture component joined: the teacher flies all of its first
   # episodes, half of the next, then the student flies (the teacher still labels).
@@ -51,11 +51,16 @@ curriculum:
       - {scenario: lane_change}
       - {scenario: stop_and_go}
       - {scenario: windy}
+      - {scenario: circle_fast}
+      - {scenario: figure8_fast}
+      - {scenario: figure8_windy}
     - - {scenario: randomized}
+      - {scenario: straight_10, weight: 3.0}
+      - {scenario: gusty_touchdown}
       - {scenario: gps_degraded}
       - {scenario: tag_occlusion}
       - {scenario: link_loss}
-      - {scenario: low_battery}
+      - {scenario: low_battery, weight: 3.0}
       - {name: random_windy, scenario: random,
          overrides: {rover.start_distance_range_m: [3.0, 12.0], wind.mean_speed_mps: 5.0,
                      wind.direction_jitter_rad: 3.14159, wind.turbulence: true}}
@@ -67,11 +72,12 @@ curriculum:
                      faults.wheel_odometry_dropout.duration_s: [2.0, 5.0],
                      faults.rover_stop.rate_per_min: 1.0,
                      faults.rover_turn.rate_per_min: 1.0}}
-      - {name: random_low_battery, scenario: random,
+      - {name: random_low_battery, scenario: random, weight: 2.0,
          overrides: {rover.start_distance_range_m: [3.0, 12.0],
                      faults.low_battery.initial_soc: [0.152, 0.165]}}
 selection:
   scenarios: [seed_straight, rotated_starts, straight_fast, circle, figure8, lane_change,
               stop_and_go, random, windy, randomized, gps_degraded, tag_occlusion, link_loss,
-              low_battery]
+              low_battery, circle_fast, figure8_fast, straight_10, gusty_touchdown,
+              figure8_windy]
   episodes_per_scenario: 2

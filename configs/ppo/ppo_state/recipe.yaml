@@ -3,13 +3,12 @@
 description: >
   PPO-state: an SB3 PPO actor on the frame-invariant learner observation of the state
   observation (truth; uav_land_env.wrappers), trained by DAgger from the reference policy over a
-  mixture that covers the standard suite (every trajectory kind, speeds to 3.5 m/s, starts
-  all round home, wind, randomisation, every fault kind, low-battery aborts), with a
-  curriculum advanced by the student's measured success and the checkpoint selected on the
-  whole suite with training seeds.
+  mixture that covers the whole standard suite (every trajectory kind, speeds to 10 m/s,
+  the fast turns, starts all round home, wind and gusts, randomisation, every fault kind,
+  low-battery aborts), with a curriculum advanced by the student's measured success and the
+  checkpoint selected on the whole suite with training seeds.
 model_dir: results/models/ppo_state
 parts:
-  # The shipped run was stopped after 8 of imitate.yaml's 10 iterations (the time of the
-  # session it ran in); the student it selected is iteration 6's. `iterations: 8` runs
-  # the same 8 iterations again.
-  - {name: imitate, kind: imitate, config: imitate.yaml, iterations: 8}
+  # All 12 iterations of imitate.yaml; the shipped student is iteration 7's (the best on
+  # the selection episodes).
+  - {name: imitate, kind: imitate, config: imitate.yaml}
