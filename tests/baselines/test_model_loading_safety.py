@@ -129,11 +129,15 @@ def test_a_real_model_acts_the_same_from_the_npz(tmp_path: Path) -> None:
         write_statistics_npz(pickle.load(handle), new / "vecnormalize.npz")
     _crafted_pickle(new / "vecnormalize.pkl", tmp_path / "ran.txt")
 
-    # The shipped model reads the learner observation: give it that directly, so the
-    # normalisers can be compared on the observations they normalise.
-    from uav_land_env.wrappers import LearnerObservation
+    # The shipped model reads the learner observation (with the optional features its
+    # saved space names): give it that directly, so the normalisers can be compared on the
+    # observations they normalise.
+    from stable_baselines3 import PPO
 
-    env = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="state"))
+    from uav_land_env.wrappers import LearnerObservation, learner_extras_of
+
+    extras = learner_extras_of(PPO.load(SHIPPED / "model.zip", device="cpu").observation_space)
+    env = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="state"), extras=extras)
     with pytest.warns(UserWarning, match="old.vecnormalize.pkl"):
         from_pickle = load_ppo_policy(old, env)
     with warnings.catch_warnings():
