@@ -1,0 +1,106 @@
+"""Single-env speed against another checkout, side by side: alternating fresh processes.
+
+Each round runs the same fixed, smooth setpoint sequence (``env_throughput.setpoint``) on
+``random`` from airborne starts (sensors observations, geometric tags, resets included)
+once with this checkout and once with ``--baseline`` (another checkout of the project,
+e.g. ``git worktree add /tmp/base 63ad382``; it is put first on ``PYTHONPATH``), in fresh
+processes, so machine noise hits both alike. Reports the medians and their ratio.
+
+Run:  python benchmarks/env_speed_vs_commit.py --baseline /tmp/base [--rounds 5]
+Writes results/benchmarks/env_speed_vs_commit.{json,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+sys.path.insert(0, os.path.dirname(__file__))
+from _common import add_out_argument, machine_facts, markdown_table, write_results  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# One process's measurement: warm up, then time `steps` env steps of the setpoint sequence.
+_PROGRAM = """
+import math, sys, time
+import numpy as np, gymnasium as gym
+import uav_land_env
+def setpoint(step):
+    t = step * 0.05
+    return np.array([1.5 * math.sin(0.3 * t), 1.5 * math.cos(0.2 * t), 0.8 * math.sin(0.5 * t),
+                     0.3 * math.sin(0.1 * t)], dtype=np.float32)
+steps = int(sys.argv[1])
+env = gym.make("MovingPadLanding-v0", scenario="random", overrides={"task.start": "airborne"})
+env.reset(seed=0)
+for step in range(200):
+    env.step(setpoint(step))
+env.reset(seed=1)
+start = time.perf_counter()
+for step in range(steps):
+    _, _, terminated, truncated, _ = env.step(setpoint(step))
+    if terminated or truncated:
+        env.reset()
+print(steps / (time.perf_counter() - start))
+"""
+
+
+def _rate(tree: Path, steps: int) -> float:
+    env = {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", _PROGRAM, str(steps)], env=env, cwd=tree,
+                         capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def _commit(tree: Path) -> str:
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=tree,
+                         capture_output=True, text=True)
+    return out.stdout.strip() or "unknown"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", required=True,
+                        help="another checkout of the project to compare with")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds")
+    parser.add_argument("--steps", type=int, default=2000, help="env steps per process")
+    add_out_argument(parser)
+    args = parser.parse_args()
+    baseline = Path(args.baseline).resolve()
+    if not (baseline / "uav_land_env" / "__init__.py").is_file():
+        parser.error(f"--baseline {baseline} is not a checkout of this project "
+                     "(no uav_land_env/__init__.py there)")
+    if args.rounds < 1 or args.steps < 1:
+        parser.error("--rounds and --steps must be positive")
+    rates: dict[str, list[float]] = {"this": [], "baseline": []}
+    for _ in tqdm(range(args.rounds), desc="rounds"):
+        rates["baseline"].append(_rate(baseline, args.steps))
+        rates["this"].append(_rate(ROOT, args.steps))
+    this, base = statistics.median(rates["this"]), statistics.median(rates["baseline"])
+    commits = {"this": _commit(ROOT), "baseline": _commit(baseline)}
+    payload = {"benchmark": "env_speed_vs_commit", "steps_per_process": args.steps,
+               "rounds": args.rounds, "commits": commits, "steps_per_s_all": rates,
+               "steps_per_s_median": {"this": this, "baseline": base}, "ratio": this / base,
+               "machine": machine_facts()}
+    table = (
+        "# Single-env speed against another commit\n\n"
+        + markdown_table(["checkout", "commit", "env steps/s (median)", "ratio"],
+                         [["this", commits["this"], f"{this:,.0f}", f"{this / base:.2f}x"],
+                          ["baseline", commits["baseline"], f"{base:,.0f}", "1.00x"]])
+        + f"\n`python benchmarks/env_speed_vs_commit.py --baseline <checkout of "
+        f"{commits['baseline']}> --rounds {args.rounds} --steps {args.steps}`: {args.rounds} "
+        "alternating rounds of fresh processes, `random` from airborne starts, sensors "
+        "observations, resets included.\n"
+    )
+    json_path, md_path = write_results("env_speed_vs_commit", payload, table, args.out)
+    print(table)
+    print(f"wrote {json_path} and {md_path}")
+
+
+if __name__ == "__main__":
+    main()
