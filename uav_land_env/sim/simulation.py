@@ -25,7 +25,7 @@ from uav_land_env.sim.autopilot import GRAVITY_MPS2, Autopilot, FlightMode
 from uav_land_env.sim.battery import Battery
 from uav_land_env.sim.rover import Rover
 from uav_land_env.sim.wind import WindField
-from uav_land_env.sim.world import WORLD_FRAME, RoverGeometry, World
+from uav_land_env.sim.world import RoverGeometry, World
 
 if TYPE_CHECKING:  # config imports the sim's parameter classes; avoid the cycle at runtime
     from uav_land_env.config import EnvConfig
@@ -159,12 +159,8 @@ class Simulation:
         """Advance one control step (``substeps`` physics steps)."""
         w = self.world
         get_pose, get_vel = w.get_drone_pose, w.get_drone_velocity
-        # World.apply_drone_wrench's two calls, bound here (one Python call less a step).
-        apply_force, apply_torque, world_frame = w._apply_force, w._apply_torque, WORLD_FRAME
-        step = w.step_simulation
+        apply_wrench, step = w.apply_drone_wrench, w.step_simulation
         ap, af, rover = self.autopilot, self.airframe, self.rover
-        roll_arm, pitch_arm, yaw_arm = af._roll_arm, af._pitch_arm, af._yaw_arm
-        thrusts = af.motor_thrusts_n  # step_motors updates this list in place
         dt = self.physics_dt_s
         mass = self._mass
         cl, cq, ca = self._drag_lin, self._drag_quad, self._angular_drag
@@ -177,13 +173,7 @@ class Simulation:
             r = quat_to_rotation_matrix_fast(*quat)
             commands = ap.motor_commands(pos, r, vel, omega)
             af.step_motors(commands)
-            # Airframe.body_wrench_flu, inline: FRD torques per motor, then FLU.
-            t0, t1, t2, t3 = thrusts
-            thrust = t0 + t1 + t2 + t3
-            tx = roll_arm[0] * t0 + roll_arm[1] * t1 + roll_arm[2] * t2 + roll_arm[3] * t3
-            ty = -(pitch_arm[0] * t0 + pitch_arm[1] * t1 + pitch_arm[2] * t2
-                   + pitch_arm[3] * t3)
-            tz = -(yaw_arm[0] * t0 + yaw_arm[1] * t1 + yaw_arm[2] * t2 + yaw_arm[3] * t3)
+            thrust, tx, ty, tz = af.body_wrench_flu()
             # Air-relative velocity in body axes -> drag (linear + quadratic per axis).
             ax, ay, az = vel[0] - wind_x, vel[1] - wind_y, vel[2] - wind_z
             bx = r[0] * ax + r[3] * ay + r[6] * az
@@ -202,8 +192,7 @@ class Simulation:
                 r[3] * tx + r[4] * ty + r[5] * tz - ca * omega[1],
                 r[6] * tx + r[7] * ty + r[8] * tz - ca * omega[2],
             )
-            apply_force(force, pos, world_frame)
-            apply_torque(torque, world_frame)
+            apply_wrench(force, torque, pos)
             rover.step(dt)
             feet_z = pos[2] - self._leg_length
             near_rover = (

@@ -62,12 +62,10 @@ from uav_land_env.pad_geometry import (  # noqa: E402
 from uav_land_env.sim.airframe import AirframeConfig  # noqa: E402
 
 __all__ = ["FRICTION", "PAD_THICKNESS_M", "ROVER_CHASSIS_CLEARANCE_M", "ROVER_MASS_KG",
-           "WORLD_FRAME", "RoverGeometry", "World"]
+           "RoverGeometry", "World"]
 
 ROVER_MASS_KG = 400.0
 FRICTION = 1.0
-#: PyBullet's flag for forces and torques given in world axes.
-WORLD_FRAME = p.WORLD_FRAME
 
 
 class World:
