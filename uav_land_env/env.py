@@ -323,17 +323,17 @@ class MovingPadLandingEnv(gym.Env):
             raise RuntimeError(
                 f"the episode has ended ({self._outcome}); call reset() before step()"
             )
-        clipped, n_clipped = self._begin_step(action)
+        clipped, n_clipped = self._begin_step(self._validate_action(action))
         self._sim.advance()
         return self._end_step(clipped, n_clipped)
 
-    def _begin_step(self, action: Any) -> tuple[np.ndarray, int]:
-        """The part of :meth:`step` before the physics: the setpoint reaches the autopilot.
+    def _begin_step(self, action: np.ndarray) -> tuple[np.ndarray, int]:
+        """The part of :meth:`step` before the physics, for an action that
+        :meth:`_validate_action` returned: the setpoint reaches the autopilot.
 
-        The batched vector env calls it, advances all its episodes' physics at once, then
-        calls :meth:`_end_step`.
+        The vector env (:mod:`uav_land_env.vector_env`) checks every episode's action
+        first, then runs this, the physics and :meth:`_end_step` per episode.
         """
-        action = self._validate_action(action)
         low, high = self.action_space.low, self.action_space.high
         clipped = np.clip(action, low, high)
         n_clipped = int(np.count_nonzero(clipped != action))

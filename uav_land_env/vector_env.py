@@ -200,11 +200,11 @@ class MovingPadLandingVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape {expected} (num_envs, 4), got "
                              f"{actions.shape}")
         stepping = np.flatnonzero(~self._autoreset).tolist()
-        for i in stepping:  # every action checked before any episode moves
-            self.envs[i]._validate_action(actions[i])
+        # Every action is checked before any episode moves.
+        valid = {i: self.envs[i]._validate_action(actions[i]) for i in stepping}
         pending = {}
         for i in stepping:
-            pending[i] = self.envs[i]._begin_step(actions[i])
+            pending[i] = self.envs[i]._begin_step(valid[i])
             self.envs[i]._sim.advance()
         same_step = self.autoreset_mode == AutoresetMode.SAME_STEP
         infos: list[dict[str, Any]] = []
