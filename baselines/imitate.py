@@ -295,13 +295,14 @@ def imitate(
                dynamic_ncols=True)
     pool = (FlightPool(config_path, seed, workers, out / ".student_weights.pt")
             if workers > 1 else None)
+    if pool is not None:
+        pool.publish(student)  # the initial network; again after every fit
 
     def fly_all(flights: list[Flight]):
         """The episodes' results in order (in this process, or the pool's)."""
         if pool is None:
             return (episodes.fly(f.scenario, f.overrides, f.seed, student,
                                  by_teacher=f.by_teacher, label=f.label) for f in flights)
-        pool.publish(student)
         return pool.fly(flights)
 
     try:
@@ -342,6 +343,8 @@ def imitate(
             loss = student.fit({k: np.concatenate(v) for k, v in data.items()},
                                np.concatenate(labels), rng, np.concatenate(pad_distances))
             fit_s = time.perf_counter() - fit_start
+            if pool is not None:
+                pool.publish(student)
             # Measured success of the student's own episodes drives the curriculum.
             safe_by_name = {name: sum(v for k, v in counts.items()
                                       if _safe(scenario_of[name], k))
