@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from baselines.training_envs import mark_episode_end
 from uav_land_env.vector_env import MovingPadLandingVectorEnv
 from uav_land_env.wrappers import LearnerFeatures, heading_action_to_world
 
@@ -75,11 +76,11 @@ class BatchedVecEnv(VecEnv):
 
     def step_wait(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, list[dict]]:
         actions = self._actions
-        if self.learner:  # heading-frame actions, as LearnerObservation takes them
-            actions = np.stack([
-                heading_action_to_world(actions[i], self._features[i].heading_yaw_rad)
-                if np.shape(actions[i]) == (4,) else actions[i]
-                for i in range(self.num_envs)])
+        if self.learner and actions.shape == (self.num_envs, 4):
+            # Heading-frame actions, as LearnerObservation takes them (any other shape:
+            # the vector env's own error names it).
+            actions = heading_action_to_world(
+                actions, np.array([f.heading_yaw_rad for f in self._features]))
         infos, finals = self.vector_env.step_episodes(actions)
         venv = self.vector_env
         dones = venv.terminations | venv.truncations
@@ -90,9 +91,7 @@ class BatchedVecEnv(VecEnv):
             if finals[i] is not None:
                 final_obs, final_info = finals[i]
                 final_info = dict(final_info)
-                # EpisodeEndInfo: success and outcome in every episode's last info.
-                final_info["is_success"] = bool(final_info.get("is_success", False))
-                final_info.setdefault("outcome", "timeout")
+                mark_episode_end(final_info)  # what EpisodeEndInfo does to each env
                 final_info["TimeLimit.truncated"] = bool(venv.truncations[i]
                                                          and not venv.terminations[i])
                 terminal = self._convert(i, final_obs)

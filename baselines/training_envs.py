@@ -29,6 +29,12 @@ TRAIN_SEED_BASE = 1_000_000
 EVAL_SEED_BASE = 1_000_000_000
 
 
+def mark_episode_end(info: dict[str, Any]) -> None:
+    """Put ``is_success`` and ``outcome`` in an episode's last info (a timeout's too)."""
+    info["is_success"] = bool(info.get("is_success", False))
+    info.setdefault("outcome", "timeout")
+
+
 class EpisodeEndInfo(gym.Wrapper):
     """Puts ``is_success`` and ``outcome`` in every episode's last info (timeouts too).
 
@@ -39,8 +45,7 @@ class EpisodeEndInfo(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         if terminated or truncated:
-            info["is_success"] = bool(info.get("is_success", False))
-            info.setdefault("outcome", "timeout")
+            mark_episode_end(info)
         return obs, reward, terminated, truncated, info
 
 
