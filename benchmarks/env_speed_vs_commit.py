@@ -13,6 +13,7 @@ Writes results/benchmarks/env_speed_vs_commit.{json,md}.
 from __future__ import annotations
 
 import argparse
+import inspect
 import os
 import statistics
 import subprocess
@@ -23,18 +24,18 @@ from tqdm import tqdm
 
 sys.path.insert(0, os.path.dirname(__file__))
 from _common import add_out_argument, machine_facts, markdown_table, write_results  # noqa: E402
+from env_throughput import setpoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# One process's measurement: warm up, then time `steps` env steps of the setpoint sequence.
+# One process's measurement: warm up, then time `steps` env steps of the setpoint
+# sequence; `setpoint` is env_throughput's own, its source put into the program so that
+# the baseline flies exactly this checkout's sequence.
 _PROGRAM = """
 import math, sys, time
 import numpy as np, gymnasium as gym
 import uav_land_env
-def setpoint(step):
-    t = step * 0.05
-    return np.array([1.5 * math.sin(0.3 * t), 1.5 * math.cos(0.2 * t), 0.8 * math.sin(0.5 * t),
-                     0.3 * math.sin(0.1 * t)], dtype=np.float32)
+""" + inspect.getsource(setpoint) + """
 steps = int(sys.argv[1])
 env = gym.make("MovingPadLanding-v0", scenario="random", overrides={"task.start": "airborne"})
 env.reset(seed=0)
