@@ -83,15 +83,22 @@ def main() -> None:
         rates["baseline"].append(_rate(baseline, args.steps))
         rates["this"].append(_rate(ROOT, args.steps))
     this, base = statistics.median(rates["this"]), statistics.median(rates["baseline"])
+    # Each round's pair ran back to back, so its ratio cancels the slow drifts of a shared
+    # machine that the two medians keep.
+    paired = [a / b for a, b in zip(rates["this"], rates["baseline"], strict=True)]
+    ratio = statistics.median(paired)
     commits = {"this": _commit(ROOT), "baseline": _commit(baseline)}
     payload = {"benchmark": "env_speed_vs_commit", "steps_per_process": args.steps,
                "rounds": args.rounds, "commits": commits, "steps_per_s_all": rates,
-               "steps_per_s_median": {"this": this, "baseline": base}, "ratio": this / base,
-               "machine": machine_facts()}
+               "steps_per_s_median": {"this": this, "baseline": base},
+               "ratio_of_medians": this / base, "paired_ratios": paired,
+               "paired_ratio_median": ratio, "machine": machine_facts()}
+    spread = f"{min(paired):.2f}-{max(paired):.2f}"
     table = (
         "# Single-env speed against another commit\n\n"
-        + markdown_table(["checkout", "commit", "env steps/s (median)", "ratio"],
-                         [["this", commits["this"], f"{this:,.0f}", f"{this / base:.2f}x"],
+        + markdown_table(["checkout", "commit", "env steps/s (median)",
+                          "ratio, median of the rounds' pairs (range)"],
+                         [["this", commits["this"], f"{this:,.0f}", f"{ratio:.2f}x ({spread})"],
                           ["baseline", commits["baseline"], f"{base:,.0f}", "1.00x"]])
         + f"\n`python benchmarks/env_speed_vs_commit.py --baseline <checkout of "
         f"{commits['baseline']}> --rounds {args.rounds} --steps {args.steps}`: {args.rounds} "
