@@ -296,15 +296,14 @@ def record_episode(
     seed = check_seed(seed)
     max_steps = check_max_steps(max_steps)
     obs_mode = "rgb" if video else "sensors"
-    if isinstance(policy, str) and policy.startswith("ppo:"):
-        from baselines.policy_loading import ppo_observation_mode
+    from baselines.evaluate import learned_observation_mode
 
-        if ppo_observation_mode(policy[4:]) == "state":
-            if video:
-                raise ValueError(f"{policy!r} flies on state observations; a video shows the "
-                                 "camera image of a sensors episode: use a sensors agent")
-            # The agent needs truth; the log then has no raw GPS or tag columns (NaN).
-            obs_mode = "state"
+    if learned_observation_mode(policy) == "state":
+        if video:
+            raise ValueError(f"{policy!r} flies on state observations; a video shows the "
+                             "camera image of a sensors episode: use a sensors agent")
+        # The agent needs truth; the log then has no raw GPS or tag columns (NaN).
+        obs_mode = "state"
     env = gym.make("MovingPadLanding-v0", scenario=scenario, tag_source=tag_source,
                    obs_mode=obs_mode)
     try:

@@ -39,7 +39,7 @@ from tqdm import tqdm
 import uav_land_env  # noqa: F401  (registers the env id)
 from baselines.arguments import check_file_stem
 
-POLICY_CHOICES = "reference | reference:constant_velocity | random | ppo:PATH"
+POLICY_CHOICES = "reference | reference:constant_velocity | random | ppo:PATH | rllib:PATH"
 SAFE_OUTCOMES = ("landed", "aborted")
 #: Scenarios whose right end is an abort (the battery cannot last the mission): tables show
 #: their safe-end rate (landed or aborted), marked ``safe``, where others show landings.
@@ -90,7 +90,8 @@ class RandomPolicy:
 def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     """Build a policy from its command-line name: ``reference`` (the MPC pipeline with its
     pad-motion model; ``reference:pad_motion`` is the same policy), ``reference:constant_velocity``
-    (the seed's model, the shipped PPO-state agent's teacher), ``random`` or ``ppo:PATH``."""
+    (the seed's model, the shipped PPO-state agent's teacher), ``random``, ``ppo:PATH`` (an SB3
+    model) or ``rllib:PATH`` (a checkpoint of ``uav-land train --backend rllib``)."""
     if not isinstance(spec, str):
         raise TypeError(f"policy must be a string ({POLICY_CHOICES}), got {spec!r}")
     if spec in ("reference", "reference:pad_motion"):
@@ -109,7 +110,25 @@ def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
 
         # The model with its saved VecNormalize statistics and action rescaling.
         return load_ppo_policy(spec[4:], env)
+    if spec.startswith("rllib:"):
+        from baselines.rllib_policy import load_rllib_policy
+
+        return load_rllib_policy(spec[6:], env)
     raise ValueError(f"unknown policy {spec!r}; expected {POLICY_CHOICES}")
+
+
+def learned_observation_mode(spec: Any) -> str | None:
+    """The env ``obs_mode`` a ``ppo:PATH`` or ``rllib:PATH`` policy needs (``state`` or
+    ``sensors``); None for the other policies (they fly on ``sensors``)."""
+    if isinstance(spec, str) and spec.startswith("ppo:"):
+        from baselines.policy_loading import ppo_observation_mode
+
+        return ppo_observation_mode(spec[4:])
+    if isinstance(spec, str) and spec.startswith("rllib:"):
+        from baselines.rllib_policy import rllib_observation_mode
+
+        return rllib_observation_mode(spec[6:])
+    return None
 
 
 def episode_seeds(episodes: int, first_seed: int = 0) -> list[int]:
@@ -173,10 +192,8 @@ def evaluate(
     """Evaluate ``policy`` on ``episodes`` seeded episodes of ``scenario``."""
     seeds = episode_seeds(episodes, first_seed)
     obs_mode = getattr(policy_object, "obs_mode", "sensors")
-    if isinstance(policy, str) and policy.startswith("ppo:") and policy_object is None:
-        from baselines.policy_loading import ppo_observation_mode
-
-        obs_mode = ppo_observation_mode(policy[4:])  # a state-based agent gets truth
+    if policy_object is None:
+        obs_mode = learned_observation_mode(policy) or obs_mode  # a state agent gets truth
     env = gym.make("MovingPadLanding-v0", scenario=scenario, obs_mode=obs_mode,
                    tag_source=tag_source)
     try:

@@ -464,7 +464,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     """Arguments of ``uav-land train``."""
     parser.add_argument("--config", required=True,
                         help="PPO hyperparameter YAML, or the name of a packaged one "
-                        "(ppo_state, ppo_sensors: configs/examples/)")
+                        "(ppo_state, ppo_sensors: configs/examples/); with --backend rllib "
+                        "an RLlib recipe (configs/rllib/*.yaml)")
+    parser.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
+                        help="sb3: stable-baselines3 in this process (default); rllib: "
+                        "RLlib PPO on a local Ray or a cluster (the rllib extra)")
+    parser.add_argument("--address", default=None,
+                        help="with --backend rllib: the Ray cluster to join, e.g. "
+                        "10.0.0.1:6379 (default: RAY_ADDRESS, else a local Ray)")
     parser.add_argument("--timesteps", type=positive_int, default=None,
                         help="total env steps (default: the file's n_timesteps; 2e5 works)")
     parser.add_argument("--n-envs", type=positive_int, default=None,
@@ -487,8 +494,23 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
 
 def run_train(args: argparse.Namespace) -> int:
     """``uav-land train``: train, then print where everything went; 2 on a bad config."""
-    out = args.out or str(Path("runs") / Path(args.config).stem)
     command = "uav-land train " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else None
+    if args.backend == "rllib":
+        given = (("--n-envs", args.n_envs), ("--vec-env", args.vec_env),
+                 ("--init-model", args.init_model))
+        sb3_only = [flag for flag, value in given if value is not None]
+        if sb3_only:
+            print(f"uav-land train: error: {', '.join(sb3_only)} is for --backend sb3; an RLlib "
+                  "recipe sets its env runners in resources:", file=sys.stderr)
+            return 2
+        from baselines.rllib_train import run_train_rllib
+
+        return run_train_rllib(args, command)
+    if args.address is not None:
+        print("uav-land train: error: --address names a Ray cluster; add --backend rllib",
+              file=sys.stderr)
+        return 2
+    out = args.out or str(Path("runs") / Path(args.config).stem)
     try:
         model_path = train(args.config, args.timesteps, args.n_envs, out, args.seed,
                            progress=not args.no_progress, command=command,
