@@ -143,6 +143,10 @@ def load_rllib_config(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     raw = _read(path)
     where = str(path)
+    if "MovingPadLanding-v0" in raw:
+        raise ValueError(f"{where} is an SB3 hyperparameter file (RL Zoo layout, one env-id "
+                         "key): train it with --backend sb3, or give an RLlib recipe such as "
+                         "configs/rllib/air.yaml")
     _unknown_keys(where, raw, TOP_LEVEL_KEYS)
     if "n_timesteps" not in raw:
         raise ValueError(f"{where}: missing required key 'n_timesteps'")

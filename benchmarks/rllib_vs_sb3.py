@@ -17,6 +17,9 @@ against env steps; the first step at which it reached 80 %; and a deterministic 
 of the final policy on ``--episodes`` seeded episodes of the task (seeds 0, 1, ...; the
 training seeds start at 1,000,000).
 
+Then ``--speed-rounds`` interleaved short runs of each trainer (``--speed-steps`` each, the
+order alternating) give the steps/s ratio measured side by side.
+
 Run:  python benchmarks/rllib_vs_sb3.py [--timesteps 1000000 --episodes 50]
 Writes results/benchmarks/rllib_vs_sb3.{json,md,png}; the runs go to runs/rllib_vs_sb3/.
 A backend whose run folder already holds a finished run (training.json) is not trained
@@ -149,6 +152,37 @@ def evaluate_final(policy: str, scenario: Path, episodes: int, max_steps: int) -
             "median_touchdown_error_m": sorted(landed)[len(landed) // 2] if landed else None}
 
 
+def speed_rounds(config: dict[str, Any], rounds: int, steps: int, vec_env: str,
+                 folder: Path) -> dict[str, Any]:
+    """Short runs of both trainers on the task, interleaved (the order alternates by
+    round): env steps/s of each (learning only, start-up excluded) and the paired ratio."""
+    import shutil
+
+    from baselines.rllib_train import train_rllib
+    from baselines.train import train
+
+    recipe = sb3_recipe(config, steps, vec_env, folder / "sb3_speed.yaml")
+    per_round = []
+    for index in range(rounds):
+        order = ("rllib", "sb3") if index % 2 == 0 else ("sb3", "rllib")
+        result = {}
+        for name in order:
+            run = folder / f"speed_{name}"
+            shutil.rmtree(run, ignore_errors=True)
+            if name == "rllib":
+                train_rllib(RLLIB_RECIPE, run, timesteps=steps, progress=False)
+            else:
+                train(recipe, out_dir=run, progress=False)
+            result[name] = json.loads((run / "training.json").read_text())["steps_per_s"]
+        per_round.append(result)
+    ratios = sorted(r["rllib"] / r["sb3"] for r in per_round)
+    return {"rounds": per_round, "steps_per_round": steps,
+            "median_steps_per_s": {name: sorted(r[name] for r in per_round)[rounds // 2]
+                                   for name in ("rllib", "sb3")},
+            "paired_ratio_median": ratios[rounds // 2],
+            "paired_ratio_range": [ratios[0], ratios[-1]]}
+
+
 def plot(curves: dict[str, list[tuple[int, float]]], path: Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -178,6 +212,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", default="runs/rllib_vs_sb3", help="where the runs go")
     parser.add_argument("--retrain", action="store_true",
                         help="train again even where a finished run exists")
+    parser.add_argument("--speed-rounds", type=int, default=3,
+                        help="interleaved short runs of each trainer for the steps/s ratio "
+                        "(0: none)")
+    parser.add_argument("--speed-steps", type=int, default=20_000,
+                        help="env steps of each short run")
     parser.add_argument("--note", default="",
                         help="what else ran on the machine (goes into the results)")
     add_out_argument(parser)
@@ -219,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
             "curve": curve,
             "versions": record.get("versions"),
         }
+    speed = (speed_rounds(config, args.speed_rounds, args.speed_steps, args.sb3_vec_env, runs)
+             if args.speed_rounds > 0 else None)
     out = Path(args.out) if args.out else RESULTS_DIR
     out.mkdir(parents=True, exist_ok=True)
     plot({k: v["curve"] for k, v in backends.items()}, out / "rllib_vs_sb3.png")
@@ -226,7 +267,8 @@ def main(argv: list[str] | None = None) -> int:
     payload = {"task": "air stage of the PPO-state example (configs/rllib/air.yaml)",
                "command": "python benchmarks/rllib_vs_sb3.py " + " ".join(argv or sys.argv[1:]),
                "note": args.note, "machine": machine_facts(),
-               "rllib_to_sb3_steps_per_s": ratio, "backends": backends}
+               "rllib_to_sb3_steps_per_s_of_the_learning_runs": ratio, "speed": speed,
+               "backends": backends}
 
     def pct(value: float | None) -> str:
         return "-" if value is None else f"{100 * value:.0f} %"
@@ -247,8 +289,16 @@ def main(argv: list[str] | None = None) -> int:
             "PPO-state example cut to this stage). Training success: the last 100 or more "
             "finished episodes, stochastic actions. Final policy: deterministic, seeds "
             f"0-{args.episodes - 1}, 15 s episodes.\n\n{table}\n"
-            f"RLlib / SB3 env steps/s: {ratio:.2f}x, measured one after the other in this run. "
-            "Curve: `rllib_vs_sb3.png`.\n")
+            f"RLlib / SB3 env steps/s of the learning runs above: {ratio:.2f}x (one after the "
+            "other; see the note for what else ran). "
+            + ("" if speed is None else
+               f"Interleaved short runs ({args.speed_rounds} rounds of "
+               f"{args.speed_steps:,} steps each): RLlib "
+               f"{speed['median_steps_per_s']['rllib']:,.0f} and SB3 "
+               f"{speed['median_steps_per_s']['sb3']:,.0f} env steps/s (medians); "
+               f"paired ratio {speed['paired_ratio_median']:.2f}x (rounds "
+               f"{speed['paired_ratio_range'][0]:.2f}-{speed['paired_ratio_range'][1]:.2f}x). ")
+            + "Curve: `rllib_vs_sb3.png`.\n")
     json_path, md_path = write_results("rllib_vs_sb3", payload, text, out)
     print(text)
     print(f"wrote {json_path}, {md_path} and {out / 'rllib_vs_sb3.png'}")

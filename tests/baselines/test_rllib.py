@@ -61,6 +61,11 @@ def test_bad_recipes_name_the_key(tmp_path, changes, message):
         load_rllib_config(_recipe(tmp_path, **changes))
 
 
+def test_an_sb3_file_is_named_as_one():
+    with pytest.raises(ValueError, match="is an SB3 hyperparameter file"):
+        load_rllib_config(REPO / "configs" / "examples" / "ppo_state.yaml")
+
+
 def test_malformed_yaml_and_missing_files_are_clear(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("n_timesteps: [1, 2\n")
