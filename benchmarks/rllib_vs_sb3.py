@@ -123,6 +123,14 @@ def rllib_curve(run: Path) -> list[tuple[int, float]]:
             if (rate := _window_success(rows[:i + 1], WINDOW)) is not None]
 
 
+def thinned(curve: list[tuple[int, float]], points: int = 200) -> list[tuple[int, float]]:
+    """At most about ``points`` evenly spaced points of a curve, its last one kept."""
+    if len(curve) <= points:
+        return curve
+    step = len(curve) / points
+    return [curve[int(i * step)] for i in range(points)] + [curve[-1]]
+
+
 def at_mark(curve: list[tuple[int, float]], mark: int) -> float | None:
     """The rolling success at the last point at or before ``mark`` (None past the run)."""
     if not curve or curve[-1][0] < mark:
@@ -231,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     scenario = stage_scenario(config, runs / "air_stage.yaml")
     max_steps = config["curriculum"][0]["max_episode_steps"]
     backends: dict[str, dict[str, Any]] = {}
+    curves: dict[str, list[tuple[int, float]]] = {}
     order = [("rllib", runs / "rllib"), ("sb3", runs / "sb3")]
     for name, run in order:
         reused = (run / "training.json").is_file() and not args.retrain
@@ -245,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         record = json.loads((run / "training.json").read_text())
         curve = rllib_curve(run) if name == "rllib" else sb3_curve(run)
         policy = f"rllib:{run}" if name == "rllib" else f"ppo:{run / 'model.zip'}"
+        curves[name] = curve
         reached = next((step for step, rate in curve if rate >= SUCCESS_GOAL), None)
         backends[name] = {
             "run": str(run), "reused_earlier_run": reused,
@@ -255,14 +265,14 @@ def main(argv: list[str] | None = None) -> int:
             "success_at": {str(m): at_mark(curve, m) for m in MARKS},
             "final_training_success": curve[-1][1] if curve else None,
             "evaluation": evaluate_final(policy, scenario, args.episodes, max_steps),
-            "curve": curve,
+            "curve": thinned(curve),
             "versions": record.get("versions"),
         }
     speed = (speed_rounds(config, args.speed_rounds, args.speed_steps, args.sb3_vec_env, runs)
              if args.speed_rounds > 0 else None)
     out = Path(args.out) if args.out else RESULTS_DIR
     out.mkdir(parents=True, exist_ok=True)
-    plot({k: v["curve"] for k, v in backends.items()}, out / "rllib_vs_sb3.png")
+    plot(curves, out / "rllib_vs_sb3.png")
     ratio = backends["rllib"]["steps_per_s"] / backends["sb3"]["steps_per_s"]
     payload = {"task": "air stage of the PPO-state example (configs/rllib/air.yaml)",
                "command": "python benchmarks/rllib_vs_sb3.py " + " ".join(argv or sys.argv[1:]),
@@ -277,11 +287,14 @@ def main(argv: list[str] | None = None) -> int:
              f"{b['steps_per_s']:,.0f}",
              "-" if b["first_step_at_80_percent"] is None else f"{b['first_step_at_80_percent']:,}",
              *[pct(b["success_at"][str(m)]) for m in MARKS],
-             f"{b['evaluation']['landed']}/{b['evaluation']['episodes']}"]
+             f"{b['evaluation']['landed']}/{b['evaluation']['episodes']}",
+             "-" if b["evaluation"]["median_touchdown_error_m"] is None
+             else f"{100 * b['evaluation']['median_touchdown_error_m']:.1f}"]
             for name, b in backends.items()]
     table = markdown_table(
         ["backend", "env steps", "learn min", "steps/s", "first step at 80 %",
-         *[f"success at {m // 1000}k" for m in MARKS], "final policy, deterministic"], rows)
+         *[f"success at {m // 1000}k" for m in MARKS], "final policy, deterministic",
+         "its median error (cm)"], rows)
     text = (f"# RLlib and SB3 on the same PPO task\n\n`{payload['command']}` (commit "
             f"{payload['machine']['commit']}, {payload['machine']['cpu_count']} cores"
             f"{'; ' + args.note if args.note else ''}).\n\n"
