@@ -27,8 +27,10 @@ A recipe is one YAML mapping. The env part has the SB3 trainer's format
                  touchdown) and ``ortho_init`` (SB3's orthogonal initialisation: the
                  untrained policy's mean action is about zero instead of a random push).
 ``normalize``    ``observations`` (RLlib's MeanStdFilter on the flattened observation,
-                 clipped at ``clip_obs``) and ``rewards`` (Gymnasium's ``NormalizeReward``
-                 per env, by the discounted return's running std, clipped at ``clip_reward``).
+                 clipped at ``clip_obs``; default on) and ``rewards`` (Gymnasium's
+                 ``NormalizeReward`` per env, by the discounted return's running std,
+                 clipped at ``clip_reward``; default off: on the landing task it learnt
+                 slower than raw rewards with the value loss unclipped).
 ``checkpoint_freq``  env steps between checkpoints (0: only the final one).
 ``description``  free text.
 
@@ -77,7 +79,7 @@ DEFAULT_RESOURCES = {"num_env_runners": 1, "num_envs_per_env_runner": 2,
                      "num_cpus_per_env_runner": 1, "num_cpus": None}
 DEFAULT_MODEL = {"fcnet_hiddens": [256, 256], "fcnet_activation": "tanh",
                  "vf_share_layers": False, "initial_log_std": None, "ortho_init": False}
-DEFAULT_NORMALIZE = {"observations": True, "rewards": True, "clip_obs": 10.0,
+DEFAULT_NORMALIZE = {"observations": True, "rewards": False, "clip_obs": 10.0,
                      "clip_reward": 10.0}
 
 

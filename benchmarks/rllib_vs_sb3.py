@@ -2,7 +2,8 @@
 
 The task is the first curriculum stage of the PPO-state example: landing on a stopped
 rover's pad from 1.0-2.5 m above it (``configs/rllib/air.yaml``). Both backends train it
-from scratch with the same env, reward weights and PPO settings:
+from scratch with the same env, reward weights and PPO settings (each normalises what its
+recipe says: both the observations, SB3 also the rewards):
 
 * **RLlib**: ``uav-land train --backend rllib --config configs/rllib/air.yaml`` (a local
   Ray with 2 CPUs: one env runner with 2 envs, the learner in the driver).

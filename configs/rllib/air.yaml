@@ -3,7 +3,7 @@ description: >
   example (configs/examples/ppo_state.yaml): landing on a stopped rover's pad from
   1.0-2.5 m above it, at most 0.5 m off. The env, reward weights and PPO settings are that
   file's, translated to RLlib's names, so the two backends train the same task side by
-  side (benchmarks/rllib_vs_sb3.py).
+  side (benchmarks/rllib_vs_sb3.py); only the rewards are left unnormalised (see normalize).
 # 1 M env steps = 14 h of simulated flight.
 n_timesteps: 1000000
 env_kwargs:
@@ -36,7 +36,7 @@ ppo:
   lambda: 0.95
   clip_param: 0.2
   # SB3 does not clip the value loss; RLlib's default (10) would cut its gradient while
-  # the critic is still learning the normalised returns.
+  # the critic is still learning the returns (a landing pays 50-100).
   vf_clip_param: .inf
   vf_loss_coeff: 0.5
   entropy_coeff: 0.001
@@ -55,7 +55,8 @@ model:
   ortho_init: true
 normalize:
   observations: true
-  rewards: true
+  # Raw rewards. Gymnasium's NormalizeReward (one running return statistic per env) slowed
+  # learning here: 30 % training success at 150 k steps with it, 90 % without.
+  rewards: false
   clip_obs: 10.0
-  clip_reward: 10.0
 checkpoint_freq: 250000

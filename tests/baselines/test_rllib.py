@@ -176,7 +176,8 @@ def test_a_smoke_run_trains_checkpoints_and_evaluates_from_its_checkpoint(tmp_pa
     recipe = _recipe(
         tmp_path, n_timesteps=1200, checkpoint_freq=800,
         ppo={"train_batch_size": 400, "minibatch_size": 200, "num_epochs": 1, "gamma": 0.99},
-        model={"fcnet_hiddens": [16], "initial_log_std": -1.0},
+        model={"fcnet_hiddens": [16], "initial_log_std": -1.0, "ortho_init": True},
+        normalize={"observations": True, "rewards": True, "clip_reward": 5.0},
         resources={"num_env_runners": 1, "num_envs_per_env_runner": 2, "num_cpus": 2},
         curriculum=[{"start_timesteps": 0, "scenario": "airborne_random",
                      "max_episode_steps": 60},
