@@ -31,7 +31,7 @@ from __future__ import annotations
 import ast
 import difflib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -288,6 +288,23 @@ def _stage(where: str, value: Any, base: dict[str, Any]) -> dict[str, Any]:
     return stage
 
 
+def curriculum_stages(where: str, value: Any, env_kwargs: dict[str, Any]) -> list[dict[str, Any]]:
+    """A validated ``curriculum`` list (one stage of ``env_kwargs`` when ``value`` is None):
+    each stage with its overrides merged over ``env_kwargs``'s, start steps from 0 upward,
+    every scenario loadable."""
+    if value is None:
+        value = [{"start_timesteps": 0, "scenario": env_kwargs["scenario"]}]
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"{where} must be a non-empty list of stages")
+    stages = [_stage(f"{where}[{i}]", s, env_kwargs) for i, s in enumerate(value)]
+    starts = [s["start_timesteps"] for s in stages]
+    if starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
+        raise ValueError(f"{where}: start_timesteps must begin at 0 and increase, got {starts}")
+    for i, stage in enumerate(stages):
+        _check_scenario(f"{where}[{i}]", stage["scenario"], stage["overrides"])
+    return stages
+
+
 def _observation_keys(where: str, env_kwargs: dict[str, Any]) -> tuple[tuple[str, ...], str]:
     """The keys of the observation the policy sees, and how to name that space in errors."""
     obs_mode = env_kwargs["obs_mode"]
@@ -323,16 +340,19 @@ def _deep_merge(base: Mapping[str, Any], child: Mapping[str, Any]) -> dict[str, 
     return out
 
 
-def _read_block(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
-    """The env-id block of ``path`` with its ``base:`` chain merged in (``chain``: the files
-    that inherit from ``path``, nearest last, for the errors)."""
+def read_with_base(path: Path, chain: tuple[Path, ...], what: str,
+                   block_of: Callable[[Path, Any], dict[str, Any]],
+                   key_prefix: str = "") -> dict[str, Any]:
+    """The block of the YAML file ``path`` (``block_of(path, document)`` checks the layout
+    and returns it) with its ``base:`` chain merged in; ``chain``: the files that inherit
+    from ``path``, nearest last, for the errors; ``what`` names the file in them."""
     import yaml
 
     if not path.is_file():
         if chain:
             raise ValueError(f"{chain[-1]}: its {BASE_KEY} {str(path)!r} does not exist (a path "
                              f"relative to {chain[-1].parent})")
-        raise ValueError(f"hyperparameter file {str(path)!r} does not exist")
+        raise ValueError(f"{what} {str(path)!r} does not exist")
     if path.resolve() in {p.resolve() for p in chain}:
         cycle = " -> ".join(str(p) for p in (*chain, path))
         raise ValueError(f"{BASE_KEY} files form a cycle: {cycle}; remove one of the "
@@ -341,6 +361,19 @@ def _read_block(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
         raise ValueError(f"malformed YAML in {path}: {error}") from None
+    block = block_of(path, data)
+    if BASE_KEY not in block:
+        return block
+    base = block.pop(BASE_KEY)
+    if not isinstance(base, str) or not base.strip():
+        raise ValueError(f"{path}: {key_prefix}{BASE_KEY} must be the path of the file to "
+                         f"inherit, relative to {path.parent}; got {base!r}")
+    return _deep_merge(read_with_base(path.parent / base, (*chain, path), what, block_of,
+                                      key_prefix), block)
+
+
+def _env_id_block(path: Path, data: Any) -> dict[str, Any]:
+    """The env-id block of an RL Zoo layout document."""
     if not isinstance(data, dict) or list(data) != [ENV_ID]:
         found = list(data) if isinstance(data, dict) else type(data).__name__
         raise ValueError(f"{path}: the file must hold one top-level key, the env id {ENV_ID!r} "
@@ -348,13 +381,12 @@ def _read_block(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
     block = data[ENV_ID]
     if not isinstance(block, dict):
         raise ValueError(f"{path}: {ENV_ID} must be a mapping of hyperparameters")
-    if BASE_KEY not in block:
-        return block
-    base = block.pop(BASE_KEY)
-    if not isinstance(base, str) or not base.strip():
-        raise ValueError(f"{path}: {ENV_ID}.{BASE_KEY} must be the path of the file to "
-                         f"inherit, relative to {path.parent}; got {base!r}")
-    return _deep_merge(_read_block(path.parent / base, (*chain, path)), block)
+    return block
+
+
+def _read_block(path: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
+    """The env-id block of ``path`` with its ``base:`` chain merged in."""
+    return read_with_base(path, chain, "hyperparameter file", _env_id_block, f"{ENV_ID}.")
 
 
 def hyperparameter_path(name: str | Path) -> Path:
@@ -433,19 +465,8 @@ def load_hyperparameters(path: str | Path) -> dict[str, Any]:
             hp[key] = _bool(f"{where}.{key}", raw[key])
     if raw.get("target_kl") is not None:
         hp["target_kl"] = _float(f"{where}.target_kl", raw["target_kl"], 0.0, 10.0, False)
-    stages_raw = raw.get("curriculum")
-    if stages_raw is None:
-        stages_raw = [{"start_timesteps": 0, "scenario": env_kwargs["scenario"]}]
-    if not isinstance(stages_raw, list) or not stages_raw:
-        raise ValueError(f"{where}.curriculum must be a non-empty list of stages")
-    stages = [_stage(f"{where}.curriculum[{i}]", s, env_kwargs) for i, s in enumerate(stages_raw)]
-    starts = [s["start_timesteps"] for s in stages]
-    if starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
-        raise ValueError(f"{where}.curriculum: start_timesteps must begin at 0 and increase, "
-                         f"got {starts}")
-    for i, stage in enumerate(stages):
-        _check_scenario(f"{where}.curriculum[{i}]", stage["scenario"], stage["overrides"])
-    hp["curriculum"] = stages
+    hp["curriculum"] = curriculum_stages(f"{where}.curriculum", raw.get("curriculum"),
+                                         env_kwargs)
     hp["eval_freq"] = check_int(f"{where}.eval_freq", raw.get("eval_freq", 50_000), 0)
     hp["n_eval_episodes"] = check_int(f"{where}.n_eval_episodes", raw.get("n_eval_episodes", 10), 1)
     hp["checkpoint_freq"] = check_int(f"{where}.checkpoint_freq",

@@ -47,13 +47,11 @@ from pathlib import Path
 from typing import Any
 
 from baselines.ppo_config import (
-    BASE_KEY,
-    _check_scenario,
-    _deep_merge,
     _env_kwargs,
-    _stage,
     _unknown_keys,
     check_int,
+    curriculum_stages,
+    read_with_base,
 )
 
 TOP_LEVEL_KEYS = ("description", "n_timesteps", "env_kwargs", "curriculum",
@@ -112,38 +110,17 @@ def _block(where: str, value: Any, allowed: tuple[str, ...]) -> dict[str, Any]:
     return dict(value)
 
 
-def _read(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
-    """The file's mapping with its ``base:`` chain merged in."""
-    import yaml
-
-    if not path.is_file():
-        if chain:
-            raise ValueError(f"{chain[-1]}: its {BASE_KEY} {str(path)!r} does not exist (a path "
-                             f"relative to {chain[-1].parent})")
-        raise ValueError(f"RLlib recipe {str(path)!r} does not exist")
-    if path.resolve() in {p.resolve() for p in chain}:
-        raise ValueError(f"{BASE_KEY} files form a cycle: "
-                         f"{' -> '.join(str(p) for p in (*chain, path))}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ValueError(f"malformed YAML in {path}: {error}") from None
+def _recipe_block(path: Path, data: Any) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ValueError(f"{path}: an RLlib recipe is a mapping of keys "
                          f"({', '.join(TOP_LEVEL_KEYS)}), got {type(data).__name__}")
-    if BASE_KEY not in data:
-        return data
-    base = data.pop(BASE_KEY)
-    if not isinstance(base, str) or not base.strip():
-        raise ValueError(f"{path}: {BASE_KEY} must be the path of the recipe to inherit, "
-                         f"relative to {path.parent}; got {base!r}")
-    return _deep_merge(_read(path.parent / base, (*chain, path)), data)
+    return data
 
 
 def load_rllib_config(path: str | Path) -> dict[str, Any]:
     """Read and validate an RLlib recipe; returns it with every default filled in."""
     path = Path(path)
-    raw = _read(path)
+    raw = read_with_base(path, (), "RLlib recipe", _recipe_block)
     where = str(path)
     if "MovingPadLanding-v0" in raw:
         raise ValueError(f"{where} is an SB3 hyperparameter file (RL Zoo layout, one env-id "
@@ -162,19 +139,8 @@ def load_rllib_config(path: str | Path) -> dict[str, Any]:
         "checkpoint_freq": check_int(f"{where}.checkpoint_freq",
                                      raw.get("checkpoint_freq", 0), 0),
     }
-    stages_raw = raw.get("curriculum")
-    if stages_raw is None:
-        stages_raw = [{"start_timesteps": 0, "scenario": env_kwargs["scenario"]}]
-    if not isinstance(stages_raw, list) or not stages_raw:
-        raise ValueError(f"{where}.curriculum must be a non-empty list of stages")
-    stages = [_stage(f"{where}.curriculum[{i}]", s, env_kwargs) for i, s in enumerate(stages_raw)]
-    starts = [s["start_timesteps"] for s in stages]
-    if starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
-        raise ValueError(f"{where}.curriculum: start_timesteps must begin at 0 and increase, "
-                         f"got {starts}")
-    for i, stage in enumerate(stages):
-        _check_scenario(f"{where}.curriculum[{i}]", stage["scenario"], stage["overrides"])
-    config["curriculum"] = stages
+    config["curriculum"] = curriculum_stages(f"{where}.curriculum", raw.get("curriculum"),
+                                             env_kwargs)
 
     resources = {**DEFAULT_RESOURCES,
                  **_block(f"{where}.resources", raw.get("resources"), RESOURCE_KEYS)}
