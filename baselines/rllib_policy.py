@@ -126,10 +126,6 @@ class RLlibPolicy:
         return (action[0] if single else action), state
 
 
-def _control_dt_s(env) -> float:
-    return float(env.unwrapped.config.sim.control_dt_s)
-
-
 def load_rllib_policy(path: str | Path, env: gym.Env) -> RLlibPolicy:
     """Load an RLlib checkpoint (:func:`resolve_checkpoint`) as a policy for ``env``, a
     gymnasium env of the ``obs_mode`` it was trained on (``rgb`` too, for ``sensors``)."""
@@ -142,7 +138,7 @@ def load_rllib_policy(path: str | Path, env: gym.Env) -> RLlibPolicy:
         from ray.rllib.core.rl_module.rl_module import RLModule
     except ImportError as error:
         raise ImportError(RLLIB_EXTRA_HINT) from error
-    from baselines.policy_loading import obs_mode_of
+    from baselines.policy_loading import _control_dt_s, obs_mode_of
 
     mode = record["obs_mode"]
     env_mode = obs_mode_of(env.observation_space)

@@ -371,11 +371,9 @@ def train_rllib(
         bar.close()
         if algo is not None:
             algo.stop()
-        if started_ray and not (address or os.environ.get("RAY_ADDRESS")):
-            ray.shutdown()  # the local Ray this call started
-    _write_progress(out / "progress.csv", rows)
+        if started_ray:
+            ray.shutdown()  # the local Ray this call started, or its connection to a cluster
     curve = plot_rllib_curve(rows, out / "learning_curve.png", stage_started)
-    import ray.rllib  # noqa: F401  (for its version below)
 
     record = {
         "command": command or f"train_rllib({str(config_path)!r}, {str(out_dir)!r}, "

@@ -38,6 +38,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks._common import (  # noqa: E402
@@ -92,25 +94,14 @@ def stage_scenario(rllib_config: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def _rolling(successes: list[float], steps: list[int]) -> list[tuple[int, float]]:
-    out = []
-    for i in range(len(successes)):
-        window = successes[max(0, i + 1 - WINDOW):i + 1]
-        out.append((steps[i], sum(window) / len(window)))
-    return out
-
-
 def sb3_curve(run: Path) -> list[tuple[int, float]]:
     """(env steps, success of the last 100 episodes) at each finished episode."""
-    path = run / "monitor" / "stage0.monitor.csv"
-    with path.open() as handle:
-        handle.readline()
-        rows = list(csv.DictReader(handle))
-    steps, total = [], 0
-    for row in rows:
-        total += int(float(row["l"]))
-        steps.append(total)
-    return _rolling([float(r["is_success"] in ("True", "1", "1.0")) for r in rows], steps)
+    from baselines.train import _read_monitor, _rolling_mean
+
+    lengths, _, success = _read_monitor(run / "monitor" / "stage0.monitor.csv")
+    steps = np.cumsum(lengths).astype(int)
+    return [(int(step), float(rate))
+            for step, rate in zip(steps, _rolling_mean(success, WINDOW), strict=True)]
 
 
 def rllib_curve(run: Path) -> list[tuple[int, float]]:
