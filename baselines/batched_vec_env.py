@@ -81,6 +81,8 @@ class BatchedVecEnv(VecEnv):
             # the vector env's own error names it).
             actions = heading_action_to_world(
                 actions, np.array([f.heading_yaw_rad for f in self._features]))
+            for features, command in zip(self._features, actions, strict=True):
+                features.record_command(command)
         infos, finals = self.vector_env.step_episodes(actions)
         venv = self.vector_env
         dones = venv.terminations | venv.truncations

@@ -65,7 +65,6 @@ from uav_land_env import ENV_ID
 from uav_land_env.wrappers import (
     LearnerFeatures,
     LearnerObservation,
-    heading_action_to_world,
     world_action_to_heading,
 )
 
@@ -217,8 +216,11 @@ class Episodes:
                     drone, pad = truth["drone_position_m"], truth["landing_point_m"]
                     distances.append(math.hypot(pad[0] - drone[0], pad[1] - drone[1],
                                                 drone[2] - leg_m - pad[2]))
-            action = (teacher_action if by_teacher
-                      else heading_action_to_world(student.act(learner), yaw))
+            if by_teacher:
+                action = teacher_action
+                features.record_command(action)  # the command extras remember what was sent
+            else:
+                action = features.to_world(student.act(learner))
             obs, _, terminated, truncated, info = env.step(action)
             if terminated or truncated:
                 outcome = info.get("outcome") or "timeout"

@@ -168,16 +168,16 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
     if activation not in ACTIVATIONS:
         raise ValueError(f"{path}: student.activation_fn must be one of {ACTIVATIONS}, got "
                          f"{activation!r}")
-    keys = student.get("norm_obs_keys", [])
-    layout = LEARNER_LAYOUTS[obs_mode]
-    if not isinstance(keys, list) or any(k not in layout for k in keys):
-        bad = [k for k in keys if k not in layout] if isinstance(keys, list) else keys
-        raise ValueError(f"{path}: student.norm_obs_keys has keys that are not in the "
-                         f"{obs_mode} learner observation: {bad!r}")
     extras = student.get("extras", [])
     if not (isinstance(extras, list) and all(e in LEARNER_EXTRAS for e in extras)):
         raise ValueError(f"{path}: student.extras must be a list of optional learner "
                          f"features from {sorted(LEARNER_EXTRAS)}, got {extras!r}")
+    keys = student.get("norm_obs_keys", [])
+    layout = {**LEARNER_LAYOUTS[obs_mode], **{e: LEARNER_EXTRAS[e] for e in extras}}
+    if not isinstance(keys, list) or any(k not in layout for k in keys):
+        bad = [k for k in keys if k not in layout] if isinstance(keys, list) else keys
+        raise ValueError(f"{path}: student.norm_obs_keys has keys that are not in the "
+                         f"{obs_mode} learner observation (with its extras): {bad!r}")
     dagger = _mapping(f"{path}: dagger", _required(str(path), top, "dagger"), _DAGGER)
     share = dagger.get("teacher_share", [1.0, 0.5, 0.0])
     if not (isinstance(share, list) and share):

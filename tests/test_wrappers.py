@@ -26,8 +26,10 @@ THETA_RAD = 1.1  # the whole scene turned about home by this ...
 SHIFT_M = np.array([3.0, -7.0])  # ... and moved (home with it) by this
 
 
-def _stream(obs_mode: str, steps: int = 2400) -> tuple[list[dict], float]:
-    """Raw observations of the reference policy's flight: take-off, chase, tag in view."""
+def _stream(obs_mode: str, steps: int = 2400, commands: list | None = None
+            ) -> tuple[list[dict], float]:
+    """Raw observations of the reference policy's flight: take-off, chase, tag in view
+    (and its ENU commands, appended to ``commands``)."""
     env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="seed_straight")
     policy = ReferencePolicy.for_env(env)
     obs, _ = env.reset(seed=3)
@@ -36,6 +38,8 @@ def _stream(obs_mode: str, steps: int = 2400) -> tuple[list[dict], float]:
         raw = obs if obs_mode == "sensors" else env.unwrapped.privileged_observation()
         stream.append({k: np.array(v, dtype=np.float64) for k, v in raw.items()})
         action, _ = policy.predict(obs, episode_start=step == 0)
+        if commands is not None:
+            commands.append(np.array(action, dtype=np.float64))
         obs, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             break
@@ -71,19 +75,94 @@ def _moved_scene(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize("obs_mode", ["sensors", "state"])
 def test_turning_and_moving_the_whole_scene_leaves_the_learner_observation_unchanged(obs_mode):
-    stream, dt = _stream(obs_mode)
+    commands: list[np.ndarray] = []
+    stream, dt = _stream(obs_mode, commands=commands)
     assert sum(o.get("tag_visible", [1.0])[0] for o in stream) > 50  # the memory is exercised
-    here = LearnerFeatures(obs_mode, dt)
-    there = LearnerFeatures(obs_mode, dt, home_xy_m=tuple(SHIFT_M))
+    extras = ["battery_reserve", "last_command", "command_average"]
+    here = LearnerFeatures(obs_mode, dt, extras=extras)
+    there = LearnerFeatures(obs_mode, dt, home_xy_m=tuple(SHIFT_M), extras=extras)
     largest_raw_change = 0.0
-    for obs in stream:
+    for obs, command in zip(stream, commands, strict=True):
         moved = _moved_scene(obs)
         largest_raw_change = max(largest_raw_change, float(np.max(np.abs(
             moved["drone_position_m"] - obs["drone_position_m"]))))
         a, b = here(obs), there(moved)
         for key in a:
             np.testing.assert_allclose(a[key], b[key], atol=2e-4, err_msg=key)
+        here.record_command(command)  # the same command, turned with the scene
+        there.record_command([*_turn(command[:2]), command[2], command[3]])
     assert largest_raw_change > 5.0  # the raw observation did change
+    assert np.max(np.abs(a["command_average"])) > 0.05  # the command memory was exercised
+
+
+def test_command_features_in_closed_form():
+    """last_command is the command sent, seen in the new heading; command_average follows
+    a first-order filter of gain dt / tau from zero."""
+    from uav_land_env.wrappers import COMMAND_AVERAGE_TAU_S
+
+    env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="seed_straight")
+    raw, _ = env.reset(seed=1)
+    dt = 0.05
+    features = LearnerFeatures("sensors", dt, extras=["last_command", "command_average"])
+    first = features(raw)
+    np.testing.assert_array_equal(first["last_command"], np.zeros(4))
+    heading_action = np.array([1.0, 0.0, 0.5, 0.2])
+    world = features.to_world(heading_action)
+    turned = dict(raw)  # the next observation: the drone now yawed 90 deg left
+    turned["drone_quaternion_xyzw"] = Rotation.from_euler("z", math.pi / 2).as_quat()
+    yaw0 = features.heading_yaw_rad
+    second = features(turned)
+    c, s = math.cos(math.pi / 2), math.sin(math.pi / 2)  # world forward seen from yaw 90 deg
+    expected_xy = [c * world[0] + s * world[1], -s * world[0] + c * world[1]]
+    np.testing.assert_allclose(second["last_command"], [*expected_xy, 0.5, 0.2], atol=1e-6)
+    np.testing.assert_allclose(world[:2], [math.cos(yaw0), math.sin(yaw0)], atol=1e-6)
+    gain = dt / COMMAND_AVERAGE_TAU_S
+    np.testing.assert_allclose(second["command_average"],
+                               gain * second["last_command"], atol=1e-6)
+    for _ in range(200):  # a held command: the average converges to it
+        features.record_command(world)
+        last = features(turned)
+    np.testing.assert_allclose(last["command_average"], last["last_command"], atol=1e-4)
+    features.reset()  # a new episode forgets the commands
+    np.testing.assert_array_equal(features(raw)["command_average"], np.zeros(4))
+    env.close()
+
+
+def test_a_skipped_command_is_an_error_not_a_silent_zero():
+    env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="seed_straight")
+    raw, _ = env.reset(seed=1)
+    features = LearnerFeatures("sensors", 0.05, extras=["last_command"])
+    features(raw)
+    with pytest.raises(RuntimeError, match="no command was recorded.*record_command"):
+        features(raw)
+    with pytest.raises(ValueError, match=r"one \[vx, vy, vz, yaw_rate\] command"):
+        features.record_command(np.zeros(3))
+    plain = LearnerFeatures("sensors", 0.05)  # without the command extras nothing is needed
+    plain(raw)
+    plain(raw)
+    env.close()
+
+
+def test_the_wrapper_and_the_batched_features_record_the_commands_they_send():
+    env = LearnerObservation(gym.make("MovingPadLanding-v0", obs_mode="sensors",
+                                      scenario="seed_straight"), extras=["last_command"])
+    raw_env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="seed_straight")
+    batched = BatchedLearnerFeatures("sensors", 0.05, n=2, extras=["last_command"])
+    obs, _ = env.reset(seed=4)
+    raw, _ = raw_env.reset(seed=4)
+    rows = batched({k: np.stack([v, v]) for k, v in raw.items()}, episode_start=[True, True])
+    np.testing.assert_allclose(rows["last_command"][0], obs["last_command"])
+    for step in range(5):
+        action = np.array([0.5, -0.2 * step, 1.0, 0.1], dtype=np.float32)
+        obs, *_ = env.step(action)
+        world = batched.to_world(np.stack([action, 0 * action]))
+        raw, *_ = raw_env.step(world[0])
+        rows = batched({k: np.stack([v, v]) for k, v in raw.items()})
+        np.testing.assert_allclose(obs["last_command"], action, atol=0.01)  # yawed 0.005 rad
+        np.testing.assert_allclose(rows["last_command"][0], obs["last_command"], atol=1e-6)
+        np.testing.assert_array_equal(rows["last_command"][1], np.zeros(4))
+    env.close()
+    raw_env.close()
 
 
 def test_heading_frame_in_closed_form():
@@ -233,9 +312,13 @@ def test_unknown_optional_features_are_refused():
 
 
 def test_every_optional_feature_has_its_computation_and_size():
-    from uav_land_env.wrappers import _EXTRA_FEATURES, LEARNER_EXTRAS
+    from uav_land_env.wrappers import _EXTRA_FEATURES, COMMAND_EXTRAS, LEARNER_EXTRAS
 
-    assert set(_EXTRA_FEATURES) == set(LEARNER_EXTRAS)
-    obs = {"battery_soc": np.array([0.16])}
+    assert set(_EXTRA_FEATURES) | set(COMMAND_EXTRAS) == set(LEARNER_EXTRAS)
+    assert not set(_EXTRA_FEATURES) & set(COMMAND_EXTRAS)
+    env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="seed_straight")
+    raw, _ = env.reset(seed=1)
+    features = LearnerFeatures("sensors", 0.05, extras=list(LEARNER_EXTRAS))(raw)
     for name, size in LEARNER_EXTRAS.items():
-        assert len(_EXTRA_FEATURES[name](obs)) == size
+        assert features[name].shape == (size,)
+    env.close()

@@ -49,6 +49,11 @@ a model trained without them keeps loading:
 battery_reserve                  1      the state of charge above the mission's battery guard
                                         (``BATTERY_GUARD_SOC``), in units of
                                         ``BATTERY_RESERVE_SCALE`` and clipped to [-1, 1]
+last_command                     4      the command sent after the previous observation
+                                        (``[v_forward, v_left, v_up, yaw_rate]`` in the
+                                        current heading frame; 0 at the episode's start)
+command_average                  4      an exponential average of the commands sent, time
+                                        constant ``COMMAND_AVERAGE_TAU_S``, same frame
 ===============================  =====  ======================================================
 
 ``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
@@ -56,6 +61,16 @@ normalised over a mixture where most flights carry a full battery, 14.8 % and 15
 charge are a hundredth of a standard deviation apart, and a learner cannot see which side
 of the guard it is on. The scaled margin puts the guard at 0 with 0.2 % of charge per
 0.1 unit. It is a fixed function of ``battery_soc``; nothing new is observed.
+
+``last_command`` and ``command_average`` are the policy's own memory: what it has been
+commanding. A teacher with internal state (the reference policy's mission phase: chasing,
+descending, a touchdown called off and climbing back) acts differently in two states that
+look alike; a student that flies like its teacher carries that phase in its own recent
+commands. They are not observed either: whoever steps the env tells the features which
+command it sent, through :meth:`LearnerFeatures.to_world` (a heading-frame action) or
+:meth:`LearnerFeatures.record_command` (an ENU one). :class:`LearnerObservation`,
+:class:`BatchedLearnerFeatures` and the trainers do; a stream that asks for the features
+and skips a step's command gets a ``RuntimeError`` rather than a silent zero.
 
 ``state`` features: ``home_offset_m``, ``drone_velocity_mps``, ``gravity_body``,
 ``drone_angular_velocity_radps``, the autopilot status and battery as above, and
@@ -99,6 +114,10 @@ _BIG = 1.0e4
 #: below it the mission returns home instead of landing.
 BATTERY_GUARD_SOC = 0.15
 BATTERY_RESERVE_SCALE = 0.02  # state of charge per unit of ``battery_reserve``
+#: Time constant of ``command_average``: long enough to span a touchdown call-off and the
+#: climb after it (about a second each in the reference policy), short enough to forget
+#: the chase before the descent.
+COMMAND_AVERAGE_TAU_S = 1.0
 
 _COMMON = {
     "home_offset_m": 3,
@@ -142,7 +161,10 @@ LEARNER_LAYOUTS: dict[str, dict[str, int]] = {
 }
 
 #: Optional features of either mode (module docstring), appended after the layout's.
-LEARNER_EXTRAS: dict[str, int] = {"battery_reserve": 1}
+LEARNER_EXTRAS: dict[str, int] = {"battery_reserve": 1, "last_command": 4,
+                                  "command_average": 4}
+#: The extras computed from the commands sent (they need ``record_command``).
+COMMAND_EXTRAS = ("last_command", "command_average")
 
 
 def _check_extras(extras: Sequence[str]) -> tuple[str, ...]:
@@ -193,7 +215,8 @@ def battery_reserve(battery_soc: float) -> float:
     return min(1.0, max(-1.0, margin))
 
 
-#: How each optional feature is computed from the raw observation (``LEARNER_EXTRAS`` sizes).
+#: How each observation-only optional feature is computed (``LEARNER_EXTRAS`` sizes); the
+#: command extras are computed by :class:`LearnerFeatures` from the commands it recorded.
 _EXTRA_FEATURES: dict[str, Any] = {
     "battery_reserve": lambda obs: [battery_reserve(obs["battery_soc"][0])],
 }
@@ -260,6 +283,8 @@ class LearnerFeatures:
             offset += size
         self.size = offset
         self.heading_yaw_rad = 0.0  # the yaw the last observation was expressed in
+        self._needs_commands = any(e in COMMAND_EXTRAS for e in self.extras)
+        self._command_gain = min(1.0, self.control_dt_s / COMMAND_AVERAGE_TAU_S)
         self.reset()
 
     def reset(self) -> None:
@@ -271,15 +296,51 @@ class LearnerFeatures:
         self._memory_xyz: list[float] | None = None  # world-frame offset, dead-reckoned
         self._last_detection: tuple[float, float, float] | None = None  # time, x, y
         self._pad_velocity = [0.0, 0.0]  # world frame
+        self._last_command = [0.0, 0.0, 0.0, 0.0]  # ENU, as sent
+        self._command_average = [0.0, 0.0, 0.0, 0.0]  # ENU
+        self._command_recorded = False
+
+    def record_command(self, world_action: Any) -> None:
+        """Tell the features the ENU command ``[vx, vy, vz, yaw_rate]`` sent to the env after
+        the last observation (needed by the command extras; harmless otherwise)."""
+        command = [float(v) for v in np.asarray(world_action, dtype=np.float64).reshape(-1)]
+        if len(command) != 4:
+            raise ValueError(f"record_command takes one [vx, vy, vz, yaw_rate] command, got "
+                             f"shape {np.shape(world_action)}")
+        self._last_command = command
+        g = self._command_gain
+        self._command_average = [a + g * (c - a)
+                                 for a, c in zip(self._command_average, command, strict=True)]
+        self._command_recorded = True
+
+    def to_world(self, action: Any) -> np.ndarray:
+        """A heading-frame action for the last observation as the env's ENU setpoint,
+        recorded as the command sent (:meth:`record_command`)."""
+        world = heading_action_to_world(action, self.heading_yaw_rad)
+        self.record_command(world)
+        return world
 
     def __call__(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """The learner observation for the next raw observation of the episode."""
         if self._started:
             self._time_s += self.control_dt_s
+            if self._needs_commands and not self._command_recorded:
+                raise RuntimeError(
+                    "the learner features include the commands sent (last_command / "
+                    "command_average) but no command was recorded for the last step; turn "
+                    "the policy's action into the env's setpoint with LearnerFeatures.to_world "
+                    "or pass the setpoint sent to LearnerFeatures.record_command")
         self._started = True
+        self._command_recorded = False
         values = self._sensors(obs) if self.obs_mode == "sensors" else self._state(obs)
+        c, s = math.cos(self.heading_yaw_rad), math.sin(self.heading_yaw_rad)
         for extra in self.extras:  # in LEARNER_EXTRAS order, after the layout's features
-            values += _EXTRA_FEATURES[extra](obs)
+            if extra in COMMAND_EXTRAS:
+                vx, vy, vz, yaw_rate = (self._last_command if extra == "last_command"
+                                        else self._command_average)
+                values += [*_heading(c, s, vx, vy), vz, yaw_rate]
+            else:
+                values += _EXTRA_FEATURES[extra](obs)
         buffer = np.asarray(values, dtype=np.float32)
         return {key: buffer[part] for key, part in self._slices.items()}
 
@@ -429,11 +490,15 @@ class BatchedLearnerFeatures:
         return {key: np.stack([row[key] for row in rows]) for key in rows[0]}
 
     def to_world(self, action: np.ndarray) -> np.ndarray:
-        """Heading-frame actions for the last observations as ENU setpoints."""
+        """Heading-frame actions for the last observations as ENU setpoints (recorded as
+        each slot's command sent)."""
         if np.ndim(action) == 1:
-            return heading_action_to_world(action, self.slots[0].heading_yaw_rad)
+            return self.slots[0].to_world(action)
         yaws = np.array([slot.heading_yaw_rad for slot in self.slots[:len(action)]])
-        return heading_action_to_world(action, yaws)
+        world = heading_action_to_world(action, yaws)
+        for slot, command in zip(self.slots, world, strict=False):  # more slots than rows: ok
+            slot.record_command(command)
+        return world
 
 
 class LearnerObservation(gym.Wrapper):
@@ -462,6 +527,6 @@ class LearnerObservation(gym.Wrapper):
 
     def step(self, action):
         if np.shape(action) == (4,):  # anything else: the env's own error names the problem
-            action = heading_action_to_world(action, self.features.heading_yaw_rad)
+            action = self.features.to_world(action)
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self.features(obs), reward, terminated, truncated, info

@@ -17,7 +17,7 @@ from stable_baselines3 import PPO
 
 import uav_land_env  # noqa: F401  (registers MovingPadLanding-v0)
 from baselines.evaluate import evaluate, summarize
-from uav_land_env.wrappers import LearnerFeatures, heading_action_to_world
+from uav_land_env.wrappers import LearnerFeatures
 
 
 class Agent:
@@ -34,7 +34,7 @@ class Agent:
             self.features.reset()
         learner = self.features(observation)
         action, _ = self.model.predict(learner, deterministic=deterministic)
-        return heading_action_to_world(action, self.features.heading_yaw_rad), None
+        return self.features.to_world(action), None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -240,6 +240,38 @@ def test_a_student_with_optional_features_is_trained_and_evaluated_with_them(
     assert len(seen) == record.steps and seen[0] == pytest.approx(0.5, abs=0.01)
 
 
+def test_a_student_with_command_memory_sees_its_own_last_command(
+        tmp_path: Path, monkeypatch) -> None:
+    """With ``last_command`` the student is trained on the commands the flights sent, and
+    ``ppo:PATH`` feeds back the policy's own previous command at evaluation."""
+    from baselines.evaluate import evaluate
+    from baselines.numpy_actor import NumpyActor
+
+    text = TINY.format(obs_mode="sensors").replace(
+        "  net_arch: [16]", "  net_arch: [16]\n  extras: [last_command, command_average]"
+    ).replace("norm_obs_keys: [home_offset_m, drone_velocity_mps]",
+              "norm_obs_keys: [home_offset_m, drone_velocity_mps, command_average]")
+    model_path = imitate(_write(tmp_path, text), tmp_path / "out", progress=False)
+    seen: list[np.ndarray] = []
+    acted: list[np.ndarray] = []
+    real_call = NumpyActor.__call__
+
+    def spy(self, observation, *args, **kwargs):
+        seen.append(np.asarray(observation["last_command"]).reshape(-1).copy())
+        action = real_call(self, observation, *args, **kwargs)
+        acted.append(np.asarray(action).reshape(-1).copy())
+        return action
+
+    monkeypatch.setattr(NumpyActor, "__call__", spy)
+    (record,) = evaluate(f"ppo:{model_path}", "seed_straight", episodes=1, progress=False)
+    assert len(seen) == record.steps
+    np.testing.assert_array_equal(seen[0], np.zeros(4))
+    # The command it sent, seen from the next step's heading (the yaw moves little in a step).
+    for before, after in zip(acted[:-1], seen[1:], strict=True):
+        np.testing.assert_allclose(after, before, atol=0.02)
+    assert np.max(np.abs(np.stack(acted))) > 0.05  # it did command something
+
+
 def test_unknown_optional_features_in_a_recipe_are_refused(tmp_path: Path) -> None:
     text = TINY.format(obs_mode="sensors").replace(
         "  net_arch: [16]", "  net_arch: [16]\n  extras: [wind]")
