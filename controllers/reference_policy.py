@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.disturbance import DisturbanceObserver
 from controllers.guidance import (
     GuidanceConfig,
     aim_point_m,
@@ -194,6 +195,16 @@ class ReferencePolicyConfig:
     # horizontal lean (sin tilt).
     tipping_tilt_rise_rad: float = 0.08
     tipping_level_gain_mps: float = 3.0
+    # Wind-aware tracking: an estimate of the horizontal disturbance the autopilot's
+    # velocity loop has not yet rejected (a gust), from the drone's velocity against the
+    # identified lag model's prediction (controllers.disturbance), subtracted from the
+    # MPC's command. The estimate follows its samples at this rate (1/s; 0: off) and is
+    # capped at disturbance_max_mps.
+    disturbance_gain_per_s: float = 0.0
+    disturbance_max_mps: float = 1.5
+    # Only the estimate's part beyond this length is rejected: in still air the lag
+    # model's own mismatch (a few cm/s in a turn) must not move the drone.
+    disturbance_deadband_mps: float = 0.1
     relative_velocity: RelativeVelocityConfig = field(default_factory=RelativeVelocityConfig)
     home_xy_m: tuple[float, float] = (0.0, 0.0)
 
@@ -227,6 +238,9 @@ class ReferencePolicyConfig:
         check_range("tipping_level_gain_mps", self.tipping_level_gain_mps, 0.0, 20.0)
         check_range("touchdown_off_pad_error_m", self.touchdown_off_pad_error_m, 0.0, 10.0,
                     low_inclusive=False)
+        check_range("disturbance_gain_per_s", self.disturbance_gain_per_s, 0.0, 100.0)
+        check_range("disturbance_max_mps", self.disturbance_max_mps, 0.0, 10.0)
+        check_range("disturbance_deadband_mps", self.disturbance_deadband_mps, 0.0, 10.0)
         rate = self.lag_model_min_turn_rate_radps
         if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0.0 <= rate < 10.0:
             raise ValueError("lag_model_min_turn_rate_radps must be a number in [0, 10) rad/s, "
@@ -271,6 +285,10 @@ class ReferencePilot:
         self.dead_reckoned_xy_m = np.zeros(2)  # integral of the drone's velocity estimate
         self.pad_yaw_rad: float | None = None  # pad heading from vision, turned by the IMU
         self.fallbacks_at_reset = self._mpc_fallbacks()
+        self.disturbance = DisturbanceObserver(
+            self.calibration.control_dt_s, IDENTIFIED_VELOCITY_LAG_S,
+            self.config.disturbance_gain_per_s, self.config.disturbance_max_mps,
+            self.config.disturbance_deadband_mps)
         self.telemetry: dict[str, Any] = {}
 
     def _mpc_fallbacks(self) -> int:
@@ -380,6 +398,9 @@ class ReferencePilot:
                 obs["drone_quaternion_xyzw"])
             relative = relative + gear_offset_xy
             gear_height = height - foot_drop
+        # Learnt in the air only: on the pad the contact, not the wind, stops the drone.
+        disturbance = self.disturbance.update(
+            drone_velocity[:2], gear_height > g.touchdown_height_m + g.contact_margin_m)
 
         # ---- footprint and funnel
         camera_height = max(height - cal.camera_below_body_m, 0.0)
@@ -445,6 +466,7 @@ class ReferencePilot:
 
         # ---- guidance for the phase
         mpc_solution = None
+        compensation = np.zeros(2)  # the disturbance rejection added to the MPC's command
         descending = False
         yaw_rate = 0.0
         if phase == "setup":
@@ -502,6 +524,11 @@ class ReferencePilot:
                 # velocity less the thrust's lean (the autopilot levels it) and press.
                 lean = _body_z_horizontal(obs["drone_quaternion_xyzw"])
                 horizontal = drone_velocity[:2] - self.config.tipping_level_gain_mps * lean
+            if not on_pad and not tipping:
+                # Wind-aware: command against the disturbance the velocity loop has not yet
+                # rejected, so that the drone's velocity is the one the MPC planned.
+                compensation = self.disturbance.rejection_mps()
+                horizontal = horizontal - compensation
             press_height = (gear_height if tilt_rad <= self.config.press_by_gear_max_tilt_rad
                             else height)
             feet_down = tipping or press_height <= g.touchdown_height_m + g.contact_margin_m
@@ -527,11 +554,13 @@ class ReferencePilot:
             command = np.array([horizontal[0], horizontal[1], vz])
             yaw_rate = yaw_rate_radps(g, yaw, tag_velocity, tag_yaw)
 
-        self.last_command_mps = command[:2].copy()
+        # The MPC's own command (its rate cost's previous input), without the rejection.
+        self.last_command_mps = command[:2] + compensation
         action = np.array([*command, yaw_rate], dtype=np.float32)
         high = np.array([cal.max_horizontal_speed_mps, cal.max_horizontal_speed_mps,
                          cal.max_up_speed_mps, cal.max_yaw_rate_radps], dtype=np.float32)
         action = np.clip(action, -high, high)
+        self.disturbance.command(action[:2])
         self.telemetry = {
             "phase": phase,
             "ekf_state": self.ekf.state,
@@ -554,6 +583,8 @@ class ReferencePilot:
             "mpc_status": None if mpc_solution is None else mpc_solution.status,
             "mpc_solve_time_s": None if mpc_solution is None else mpc_solution.solve_time_s,
             "mpc_fallbacks": self._mpc_fallbacks() - self.fallbacks_at_reset,
+            "disturbance_mps": disturbance.copy(),
+            "disturbance_rejection_mps": np.asarray(compensation, dtype=float).copy(),
             "action": action.copy(),
             "compute_time_s": time.perf_counter() - start,
         }
