@@ -12,8 +12,10 @@ policy (:mod:`baselines.imitate`). Its sections::
       net_arch: [256, 256]         # `uav-land train --init-model` fine-tunes it)
       activation_fn: Tanh
       log_std_init: -2.3           # the action std it is saved with
-      norm_obs_keys: [...]         # learner keys normalised by VecNormalize
-      extras: [battery_reserve]    # optional learner features (default: none)
+      norm_obs_keys: [...]         # learner keys normalised by VecNormalize (extras too)
+      extras: [battery_reserve]    # optional learner features (default: none), from
+                                   # uav_land_env.wrappers.LEARNER_EXTRAS; last_command and
+                                   # command_average are the student's own commands
       gamma: 0.995                 # of the VecNormalize return statistics it is saved with
     dagger:
       iterations: 12

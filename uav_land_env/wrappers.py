@@ -114,9 +114,8 @@ _BIG = 1.0e4
 #: below it the mission returns home instead of landing.
 BATTERY_GUARD_SOC = 0.15
 BATTERY_RESERVE_SCALE = 0.02  # state of charge per unit of ``battery_reserve``
-#: Time constant of ``command_average``: long enough to span a touchdown call-off and the
-#: climb after it (about a second each in the reference policy), short enough to forget
-#: the chase before the descent.
+#: Time constant of ``command_average``: about the length of a touchdown call-off and the
+#: climb after it, and short against a whole chase or descent.
 COMMAND_AVERAGE_TAU_S = 1.0
 
 _COMMON = {
