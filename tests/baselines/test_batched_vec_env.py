@@ -26,7 +26,8 @@ def test_batched_vec_env_matches_dummy_vec_env(learner):
     # timeouts and their resets all happen within the window.
     kwargs = dict(scenario="airborne_random", obs_mode="sensors", max_episode_steps=100,
                   learner_observation=learner,
-                  learner_extras=["battery_reserve"] if learner else None)
+                  learner_extras=(["battery_reserve", "last_command", "command_average"]
+                                  if learner else None))
     n = 3
     dummy = LeanDummyVecEnv([partial(make_env, kwargs) for _ in range(n)])
     batched = BatchedVecEnv(kwargs, n)
