@@ -3,8 +3,8 @@
 Flies seeded ``seed_straight`` and ``circle`` episodes with the reference policy and times
 every ``predict`` call, next to the MPC solve inside it (from the policy's telemetry).
 
-Run:  python benchmarks/policy_compute.py [--episodes 5]
-Writes results/benchmarks/policy_compute.{json,md}.
+Run:  python benchmarks/policy_compute.py [--episodes 5] [--out DIR]
+Writes results/benchmarks/policy_compute.{json,md} (or DIR's).
 """
 
 from __future__ import annotations
@@ -19,7 +19,13 @@ import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import machine_facts, markdown_table, pin_to_one_core, write_results  # noqa: E402
+from _common import (  # noqa: E402
+    add_out_argument,
+    machine_facts,
+    markdown_table,
+    pin_to_one_core,
+    write_results,
+)
 
 import uav_land_env  # noqa: E402,F401
 from controllers import ReferencePolicy  # noqa: E402
@@ -28,6 +34,7 @@ from controllers import ReferencePolicy  # noqa: E402
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=5, help="episodes per scenario")
+    add_out_argument(parser)
     args = parser.parse_args()
     if args.episodes < 1:
         parser.error("--episodes must be positive")
@@ -78,7 +85,7 @@ def main() -> None:
     )
     payload = {"benchmark": "policy_compute", "episodes": args.episodes, "pinned_core": core,
                "machine": machine_facts(), "results": results}
-    write_results("policy_compute", payload, table)
+    write_results("policy_compute", payload, table, args.out)
     print(table)
 
 
