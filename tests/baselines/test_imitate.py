@@ -136,6 +136,10 @@ def test_practice_goes_where_the_student_fails() -> None:
     (TINY.format(obs_mode="sensors").replace("[1.0, 0.0]", "[1.5]"),
      r"teacher_share\[0\]"),
     ("obs_mode: sensors\n: [\n", "not valid YAML"),
+    # An extra may be normalised only when the student reads it.
+    (TINY.format(obs_mode="sensors").replace("[home_offset_m, drone_velocity_mps]",
+                                             "[home_offset_m, last_command]"),
+     r"norm_obs_keys.*with its extras.*last_command"),
     (TINY.format(obs_mode="sensors").replace("obs_mode: sensors", "obs_mode: sensors\n"
                                              "teacher: reference:fast"),
      "teacher must be one of reference, reference:constant_velocity"),
