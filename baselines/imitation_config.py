@@ -52,7 +52,7 @@ from typing import Any
 import yaml
 
 from uav_land_env import load_config
-from uav_land_env.wrappers import LEARNER_EXTRAS, LEARNER_LAYOUTS
+from uav_land_env.wrappers import LEARNER_EXTRAS, LEARNER_LAYOUTS, learner_layout
 
 #: Teachers a recipe may name: the reference policy's command-line names.
 TEACHERS = ("reference", "reference:constant_velocity")
@@ -175,7 +175,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         raise ValueError(f"{path}: student.extras must be a list of optional learner "
                          f"features from {sorted(LEARNER_EXTRAS)}, got {extras!r}")
     keys = student.get("norm_obs_keys", [])
-    layout = {**LEARNER_LAYOUTS[obs_mode], **{e: LEARNER_EXTRAS[e] for e in extras}}
+    layout = learner_layout(obs_mode, extras)
     if not isinstance(keys, list) or any(k not in layout for k in keys):
         bad = [k for k in keys if k not in layout] if isinstance(keys, list) else keys
         raise ValueError(f"{path}: student.norm_obs_keys has keys that are not in the "

@@ -88,4 +88,5 @@ class DisturbanceObserver:
 
     def command(self, command_mps: np.ndarray) -> None:
         """The horizontal velocity command sent this step (after :meth:`update`)."""
-        self._command = np.asarray(command_mps, dtype=float)[:2].copy()
+        if self._blend > 0.0:  # off: nothing to learn, no per-step copy
+            self._command = np.asarray(command_mps, dtype=float)[:2].copy()

@@ -302,10 +302,12 @@ class LearnerFeatures:
     def record_command(self, world_action: Any) -> None:
         """Tell the features the ENU command ``[vx, vy, vz, yaw_rate]`` sent to the env after
         the last observation (needed by the command extras; harmless otherwise)."""
-        command = [float(v) for v in np.asarray(world_action, dtype=np.float64).reshape(-1)]
-        if len(command) != 4:
+        if np.size(world_action) != 4:
             raise ValueError(f"record_command takes one [vx, vy, vz, yaw_rate] command, got "
                              f"shape {np.shape(world_action)}")
+        if not self._needs_commands:  # nothing reads them: keep the per-step path lean
+            return
+        command = [float(v) for v in np.asarray(world_action, dtype=np.float64).reshape(-1)]
         self._last_command = command
         g = self._command_gain
         self._command_average = [a + g * (c - a)
@@ -332,7 +334,8 @@ class LearnerFeatures:
         self._started = True
         self._command_recorded = False
         values = self._sensors(obs) if self.obs_mode == "sensors" else self._state(obs)
-        c, s = math.cos(self.heading_yaw_rad), math.sin(self.heading_yaw_rad)
+        if self._needs_commands:
+            c, s = math.cos(self.heading_yaw_rad), math.sin(self.heading_yaw_rad)
         for extra in self.extras:  # in LEARNER_EXTRAS order, after the layout's features
             if extra in COMMAND_EXTRAS:
                 vx, vy, vz, yaw_rate = (self._last_command if extra == "last_command"
