@@ -16,7 +16,8 @@ import numpy as np
 def fit_action_mean(policy, optimizer, observations: dict[str, np.ndarray],
                     labels: np.ndarray, epochs: int, batch_size: int,
                     rng: np.random.Generator, min_gradient_steps: int = 0,
-                    weights: np.ndarray | None = None) -> float:
+                    weights: np.ndarray | None = None,
+                    input_noise: dict[str, float] | None = None) -> float:
     """Fit ``policy``'s action mean to ``labels`` on ``observations`` (already normalised,
     one ``(n, ...)`` array per key) by minibatch MSE; returns the last epoch's mean loss.
 
@@ -25,6 +26,12 @@ def fit_action_mean(policy, optimizer, observations: dict[str, np.ndarray],
     minibatch's loss the weighted mean of its samples' squared errors, so that states where
     small errors matter (near touchdown) count more than the chase; the returned loss is
     then the weighted mean too.
+
+    ``input_noise`` maps observation keys to the std of Gaussian noise added to them, drawn
+    afresh for every minibatch (from ``rng``), in the fit only. Noise on an input that is
+    almost the label (the student's own previous command) stops the fit from copying it, so
+    that the student still reads the rest of its observation, while the coarse information
+    the input carries (is the drone climbing or descending) survives the noise.
     """
     import torch
 
@@ -38,6 +45,15 @@ def fit_action_mean(policy, optimizer, observations: dict[str, np.ndarray],
             raise ValueError(f"weights must be {n} finite non-negative numbers, one per "
                              f"label; got shape {weights.shape}")
         weight_t = torch.as_tensor(weights, dtype=torch.float32)
+    noise = {}
+    for key, std in (input_noise or {}).items():
+        if key not in obs_t:
+            raise ValueError(f"input_noise names {key!r}, which is not an observation key "
+                             f"({sorted(obs_t)})")
+        if not (math.isfinite(std) and std >= 0):
+            raise ValueError(f"input_noise[{key!r}] must be a finite std >= 0, got {std!r}")
+        if std > 0:
+            noise[key] = float(std)
     epochs = max(epochs, math.ceil(min_gradient_steps / math.ceil(n / batch_size)))
     policy.set_training_mode(True)
     mean_loss = 0.0
@@ -46,8 +62,11 @@ def fit_action_mean(policy, optimizer, observations: dict[str, np.ndarray],
         total, weight_sum = 0.0, 0.0
         for start in range(0, n, batch_size):
             index = order[start:start + batch_size]
-            features = policy.extract_features({k: v[index] for k, v in obs_t.items()},
-                                               policy.pi_features_extractor)
+            batch = {k: v[index] for k, v in obs_t.items()}
+            for key, std in noise.items():
+                draw = rng.standard_normal(tuple(batch[key].shape)).astype(np.float32)
+                batch[key] = batch[key] + std * torch.as_tensor(draw)
+            features = policy.extract_features(batch, policy.pi_features_extractor)
             mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
             if weight_t is None:
                 loss = torch.mean((mean - act_t[index]) ** 2)

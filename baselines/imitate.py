@@ -144,7 +144,8 @@ class Student:
             weights = np.where(pad_distance_m <= c.near_pad_distance_m, c.near_pad_weight, 1.0)
         return fit_action_mean(self.policy, self.optimizer,
                                self.holder.normalize_obs(observations), labels, c.epochs,
-                               c.batch_size, rng, c.min_gradient_steps, weights=weights)
+                               c.batch_size, rng, c.min_gradient_steps, weights=weights,
+                               input_noise=dict(c.input_noise))
 
     def save(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)

@@ -28,6 +28,8 @@ policy (:mod:`baselines.imitate`). Its sections::
       max_episode_steps: 2400
       near_pad_weight: 4.0         # loss weight of states whose feet are within ...
       near_pad_distance_m: 1.0     # ... this distance of the landing point (others: 1)
+      input_noise: {last_command: 0.5}  # Gaussian noise (in standard deviations of the
+                                   # normalised input) added to these inputs in the fit only
     curriculum:                    # levels of the scenario mixture
       advance_at_success: 0.8      # measured student success over the active levels ...
       max_iterations_per_level: 3  # ... or this many iterations, whichever comes first
@@ -62,7 +64,7 @@ _SECTIONS = {"obs_mode", "tag_source", "teacher", "student", "dagger", "curricul
 _STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma", "extras"}
 _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
            "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps",
-           "near_pad_weight", "near_pad_distance_m"}
+           "near_pad_weight", "near_pad_distance_m", "input_noise"}
 _CURRICULUM = {"advance_at_success", "max_iterations_per_level", "levels"}
 _SELECTION = {"scenarios", "episodes_per_scenario"}
 _COMPONENT = {"scenario", "overrides", "weight", "name"}
@@ -104,6 +106,7 @@ class ImitationConfig:
     max_episode_steps: int
     near_pad_weight: float
     near_pad_distance_m: float
+    input_noise: tuple[tuple[str, float], ...]
     advance_at_success: float
     max_iterations_per_level: int
     components: tuple[MixtureComponent, ...]
@@ -136,6 +139,25 @@ def _required(where: str, section: dict[str, Any], key: str) -> Any:
     if key not in section:
         raise ValueError(f"{where}: missing key {key!r}")
     return section[key]
+
+
+def _input_noise(path: str | Path, value: Any,
+                 norm_obs_keys: list[str]) -> tuple[tuple[str, float], ...]:
+    """``dagger.input_noise``: normalised learner keys -> noise std (in standard deviations).
+
+    Only normalised keys may be named, so that the std has the same meaning for every
+    component of the input."""
+    if not isinstance(value, dict):
+        raise ValueError(f"{path}: dagger.input_noise must be a mapping of normalised "
+                         f"learner keys to noise standard deviations, got {value!r}")
+    noise = []
+    for key, std in value.items():
+        if key not in norm_obs_keys:
+            raise ValueError(f"{path}: dagger.input_noise names {key!r}, which is not in "
+                             f"student.norm_obs_keys; noise is in standard deviations of a "
+                             f"normalised input, so add the key there first")
+        noise.append((str(key), _number(f"{path}: dagger.input_noise.{key}", std, 0.0, 10.0)))
+    return tuple(noise)
 
 
 def load_imitation_config(path: str | Path) -> ImitationConfig:
@@ -186,6 +208,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         raise ValueError(f"{path}: dagger.teacher_share must be a non-empty list")
     share = tuple(_number(f"{path}: dagger.teacher_share[{i}]", v, 0.0, 1.0)
                   for i, v in enumerate(share))
+    input_noise = _input_noise(path, dagger.get("input_noise", {}), keys)
     curriculum = _mapping(f"{path}: curriculum", _required(str(path), top, "curriculum"),
                           _CURRICULUM)
     levels = _required(f"{path}: curriculum", curriculum, "levels")
@@ -257,6 +280,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
                                 dagger.get("near_pad_weight", 1.0), 1e-3, 1e3),
         near_pad_distance_m=_number(f"{path}: dagger.near_pad_distance_m",
                                     dagger.get("near_pad_distance_m", 1.0), 0.0, 100.0),
+        input_noise=input_noise,
         advance_at_success=_number(f"{path}: curriculum.advance_at_success",
                                    curriculum.get("advance_at_success", 0.8), 0.0, 1.0),
         max_iterations_per_level=_number(

@@ -107,6 +107,41 @@ def test_near_pad_samples_weigh_more_in_the_fit(tmp_path: Path) -> None:
     assert vx == pytest.approx(0.9, abs=0.05)
 
 
+def test_input_noise_stops_the_fit_from_copying_an_input(tmp_path: Path) -> None:
+    """The label is one normalised input. Without noise the fit copies it (slope 1); with
+    noise of std 1 on that input the least-squares slope is 1 / (1 + 1) = 0.5, the
+    attenuation of regression on a noisy regressor, while an input left clean is still
+    copied."""
+    slopes = {}
+    for noise in (0.0, 1.0):
+        text = TINY.format(obs_mode="sensors").replace(
+            "max_episode_steps: 40", "max_episode_steps: 40\n  input_noise: "
+            f"{{home_offset_m: {noise}}}")
+        config = load_imitation_config(_write(tmp_path, text))
+        assert config.input_noise == (("home_offset_m", noise),)
+        student = Student(config, seed=0)
+        rng = np.random.default_rng(0)
+        n = 4096
+        obs = {key: np.zeros((n, *space.shape), np.float32)
+               for key, space in student.model.observation_space.spaces.items()}
+        obs["home_offset_m"] = rng.normal(size=(n, 3)).astype(np.float32)
+        obs["drone_velocity_mps"] = rng.normal(size=(n, 3)).astype(np.float32)
+        labels = np.stack([0.5 * obs["home_offset_m"][:, 0],
+                           0.5 * obs["drone_velocity_mps"][:, 0], np.zeros(n), np.zeros(n)],
+                          axis=1)
+        student.update_statistics(obs)
+        for _ in range(15):
+            student.fit(obs, labels, rng)
+        probe = {k: np.zeros(v.shape[1:], np.float32) for k, v in obs.items()}
+        probe["home_offset_m"][0] = probe["drone_velocity_mps"][0] = 1.0
+        vx, vy = student.act(probe)[:2]
+        student.close()
+        slopes[noise] = (vx / 0.5, vy / 0.5)
+    assert slopes[0.0] == pytest.approx((1.0, 1.0), abs=0.1)
+    assert slopes[1.0][0] == pytest.approx(0.5, abs=0.1)
+    assert slopes[1.0][1] == pytest.approx(1.0, abs=0.1)
+
+
 def test_the_fit_refuses_malformed_weights() -> None:
     from baselines.action_fit import fit_action_mean
 
@@ -140,6 +175,13 @@ def test_practice_goes_where_the_student_fails() -> None:
     (TINY.format(obs_mode="sensors").replace("[home_offset_m, drone_velocity_mps]",
                                              "[home_offset_m, last_command]"),
      r"norm_obs_keys.*with its extras.*last_command"),
+    # Input noise is in standard deviations of a normalised input: only those may be named.
+    (TINY.format(obs_mode="sensors").replace("max_episode_steps: 40", "max_episode_steps: 40"
+                                             "\n  input_noise: {tag_offset_m: 0.5}"),
+     r"input_noise names 'tag_offset_m', which is not in student.norm_obs_keys"),
+    (TINY.format(obs_mode="sensors").replace("max_episode_steps: 40", "max_episode_steps: 40"
+                                             "\n  input_noise: {home_offset_m: -1}"),
+     r"dagger.input_noise.home_offset_m"),
     (TINY.format(obs_mode="sensors").replace("obs_mode: sensors", "obs_mode: sensors\n"
                                              "teacher: reference:fast"),
      "teacher must be one of reference, reference:constant_velocity"),
