@@ -17,6 +17,7 @@ from uav_land_env.wrappers import (
     LearnerFeatures,
     LearnerObservation,
     battery_reserve,
+    home_near,
     learner_extras_of,
     learner_obs_mode_of,
     learner_observation_space,
@@ -78,7 +79,7 @@ def test_turning_and_moving_the_whole_scene_leaves_the_learner_observation_uncha
     commands: list[np.ndarray] = []
     stream, dt = _stream(obs_mode, commands=commands)
     assert sum(o.get("tag_visible", [1.0])[0] for o in stream) > 50  # the memory is exercised
-    extras = ["battery_reserve", "last_command", "command_average"]
+    extras = ["battery_reserve", "last_command", "command_average", "home_near"]
     here = LearnerFeatures(obs_mode, dt, extras=extras)
     there = LearnerFeatures(obs_mode, dt, home_xy_m=tuple(SHIFT_M), extras=extras)
     largest_raw_change = 0.0
@@ -277,6 +278,23 @@ def test_battery_reserve_puts_the_mission_guard_at_zero():
     assert battery_reserve(0.152) == pytest.approx(0.1)
     assert battery_reserve(0.148) == pytest.approx(-0.1)
     assert battery_reserve(1.0) == 1.0 and battery_reserve(0.0) == -1.0
+
+
+def test_home_near_resolves_the_return_to_launch_radius():
+    from controllers.guidance import GuidanceConfig
+    from uav_land_env.wrappers import HOME_NEAR_SCALE_M
+
+    radius = GuidanceConfig().home_landing_radius_m
+    assert radius < HOME_NEAR_SCALE_M  # the edge the teacher switches at is inside the scale
+    assert home_near(0.3 * HOME_NEAR_SCALE_M, -0.4 * HOME_NEAR_SCALE_M) == pytest.approx(
+        [0.3, -0.4])
+    assert home_near(30.0, 40.0) == pytest.approx([0.6, 0.8])  # far: the direction only
+    features = LearnerFeatures("state", 0.05, home_xy_m=(1.0, 2.0), extras=["home_near"])
+    env = gym.make("MovingPadLanding-v0", obs_mode="state", scenario="seed_straight")
+    raw, _ = env.reset(seed=0)
+    obs = features(raw)
+    env.close()
+    assert obs["home_near"] == pytest.approx(home_near(*obs["home_offset_m"][:2]), abs=1e-6)
 
 
 def test_optional_features_extend_the_layout_and_are_named_by_the_space():

@@ -54,6 +54,8 @@ last_command                     4      the command sent after the previous obse
                                         current heading frame; 0 at the episode's start)
 command_average                  4      an exponential average of the commands sent, time
                                         constant ``COMMAND_AVERAGE_TAU_S``, same frame
+home_near                        2      the horizontal home offset (heading frame) in units of
+                                        ``HOME_NEAR_SCALE_M``, its length clipped to 1
 ===============================  =====  ======================================================
 
 ``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
@@ -61,6 +63,13 @@ normalised over a mixture where most flights carry a full battery, 14.8 % and 15
 charge are a hundredth of a standard deviation apart, and a learner cannot see which side
 of the guard it is on. The scaled margin puts the guard at 0 with 0.2 % of charge per
 0.1 unit. It is a fixed function of ``battery_soc``; nothing new is observed.
+
+``home_near`` exists for the same reason at the end of a return to launch: the reference
+descends onto home only within ``home_landing_radius_m`` (0.5 m) of it and holds its
+altitude outside, while ``home_offset_m``, normalised over chases that range tens of
+metres, puts 0.3 m and 0.7 m a few hundredths of a standard deviation apart. Scaled by
+``HOME_NEAR_SCALE_M`` and clipped, the edge sits at 0.5 units; far from home only the
+direction is left, which ``home_offset_m`` already carries.
 
 ``last_command`` and ``command_average`` are the policy's own memory: what it has been
 commanding. A teacher with internal state (the reference policy's mission phase: chasing,
@@ -117,6 +126,9 @@ BATTERY_RESERVE_SCALE = 0.02  # state of charge per unit of ``battery_reserve``
 #: Time constant of ``command_average``: about the length of a touchdown call-off and the
 #: climb after it, and short against a whole chase or descent.
 COMMAND_AVERAGE_TAU_S = 1.0
+#: Metres per unit of ``home_near``: twice the reference's home landing radius, so that
+#: its edge is resolved and the feature saturates soon after.
+HOME_NEAR_SCALE_M = 1.0
 
 _COMMON = {
     "home_offset_m": 3,
@@ -161,7 +173,7 @@ LEARNER_LAYOUTS: dict[str, dict[str, int]] = {
 
 #: Optional features of either mode (module docstring), appended after the layout's.
 LEARNER_EXTRAS: dict[str, int] = {"battery_reserve": 1, "last_command": 4,
-                                  "command_average": 4}
+                                  "command_average": 4, "home_near": 2}
 #: The extras computed from the commands sent (they need ``record_command``).
 COMMAND_EXTRAS = ("last_command", "command_average")
 
@@ -214,10 +226,22 @@ def battery_reserve(battery_soc: float) -> float:
     return min(1.0, max(-1.0, margin))
 
 
+def home_near(home_forward_m: float, home_left_m: float) -> list[float]:
+    """The ``home_near`` feature of one heading-frame home offset (module docstring)."""
+    x, y = home_forward_m / HOME_NEAR_SCALE_M, home_left_m / HOME_NEAR_SCALE_M
+    length = math.hypot(x, y)
+    if length > 1.0:
+        x, y = x / length, y / length
+    return [x, y]
+
+
 #: How each observation-only optional feature is computed (``LEARNER_EXTRAS`` sizes); the
 #: command extras are computed by :class:`LearnerFeatures` from the commands it recorded.
+#: Each takes the raw observation and the learner features so far (the layout's come first,
+#: ``home_offset_m`` leading).
 _EXTRA_FEATURES: dict[str, Any] = {
-    "battery_reserve": lambda obs: [battery_reserve(obs["battery_soc"][0])],
+    "battery_reserve": lambda obs, values: [battery_reserve(obs["battery_soc"][0])],
+    "home_near": lambda obs, values: home_near(values[0], values[1]),
 }
 
 
@@ -342,7 +366,7 @@ class LearnerFeatures:
                                         else self._command_average)
                 values += [*_heading(c, s, vx, vy), vz, yaw_rate]
             else:
-                values += _EXTRA_FEATURES[extra](obs)
+                values += _EXTRA_FEATURES[extra](obs, values)
         buffer = np.asarray(values, dtype=np.float32)
         return {key: buffer[part] for key, part in self._slices.items()}
 
