@@ -17,6 +17,8 @@ the teacher's action, so the student learns to recover from its own mistakes:
   passes, at least ``min_gradient_steps`` batches); states whose feet were within
   ``near_pad_distance_m`` of the landing point can weigh ``near_pad_weight`` times more
   (the distance is simulator truth, used only as a loss weight, never as an input);
+  ``input_noise`` adds Gaussian noise to named normalised inputs in the fit only (a
+  student that reads its own previous command would otherwise copy it);
 * the **curriculum** is a list of levels of mixture components. The next level joins the
   mixture once the student's measured success over the active components reaches
   ``advance_at_success`` (or after ``max_iterations_per_level``). Within the active ones,
