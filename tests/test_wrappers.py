@@ -21,6 +21,7 @@ from uav_land_env.wrappers import (
     learner_extras_of,
     learner_obs_mode_of,
     learner_observation_space,
+    pad_near,
 )
 
 THETA_RAD = 1.1  # the whole scene turned about home by this ...
@@ -79,7 +80,7 @@ def test_turning_and_moving_the_whole_scene_leaves_the_learner_observation_uncha
     commands: list[np.ndarray] = []
     stream, dt = _stream(obs_mode, commands=commands)
     assert sum(o.get("tag_visible", [1.0])[0] for o in stream) > 50  # the memory is exercised
-    extras = ["battery_reserve", "last_command", "command_average", "home_near"]
+    extras = ["battery_reserve", "last_command", "command_average", "home_near", "pad_near"]
     here = LearnerFeatures(obs_mode, dt, extras=extras)
     there = LearnerFeatures(obs_mode, dt, home_xy_m=tuple(SHIFT_M), extras=extras)
     largest_raw_change = 0.0
@@ -295,6 +296,34 @@ def test_home_near_resolves_the_return_to_launch_radius():
     obs = features(raw)
     env.close()
     assert obs["home_near"] == pytest.approx(home_near(*obs["home_offset_m"][:2]), abs=1e-6)
+
+
+@pytest.mark.parametrize("obs_mode, offset_key", [("sensors", "tag_memory_offset_m"),
+                                                  ("state", "pad_offset_m")])
+def test_pad_near_resolves_the_touchdown_gate_and_contact(obs_mode, offset_key):
+    from controllers.guidance import GuidanceConfig
+    from uav_land_env.sim.airframe import AirframeConfig
+    from uav_land_env.wrappers import PAD_NEAR_SCALE_M
+
+    guidance = GuidanceConfig()
+    contact_m = AirframeConfig().leg_length_m  # body over the pad with the feet on it
+    gate_m = contact_m + guidance.touchdown_height_margin_m
+    assert gate_m < PAD_NEAR_SCALE_M  # the gate is inside the scale, not clipped
+    at_gate, at_contact = pad_near([0.0, 0.0, -gate_m]), pad_near([0.0, 0.0, -contact_m])
+    assert at_contact[2] - at_gate[2] == pytest.approx(0.1 / PAD_NEAR_SCALE_M)
+    assert pad_near([0.1, -0.05, -0.2]) == pytest.approx(
+        [0.1 / PAD_NEAR_SCALE_M, -0.05 / PAD_NEAR_SCALE_M, -0.2 / PAD_NEAR_SCALE_M])
+    assert pad_near([3.0, 0.0, -4.0]) == pytest.approx([0.6, 0.0, -0.8])  # far: direction
+    stream, dt = _stream(obs_mode)  # the reference's flight down to its landing
+    features = LearnerFeatures(obs_mode, dt, extras=["pad_near"])
+    near = []
+    for raw in stream:
+        obs = features(raw)
+        assert obs["pad_near"] == pytest.approx(pad_near(obs[offset_key]), abs=1e-6)
+        near.append(float(np.linalg.norm(obs["pad_near"])))
+    assert max(near) == pytest.approx(1.0, abs=1e-6)  # far from the pad: clipped
+    # The flight ends landed: the feet on the pad, resolved to the centimetre.
+    assert obs["pad_near"][2] == pytest.approx(-contact_m / PAD_NEAR_SCALE_M, abs=0.02)
 
 
 def test_optional_features_extend_the_layout_and_are_named_by_the_space():

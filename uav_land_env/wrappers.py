@@ -56,6 +56,9 @@ command_average                  4      an exponential average of the commands s
                                         constant ``COMMAND_AVERAGE_TAU_S``, same frame
 home_near                        2      the horizontal home offset (heading frame) in units of
                                         ``HOME_NEAR_SCALE_M``, its length clipped to 1
+pad_near                         3      the pad offset (``tag_memory_offset_m``; ``pad_offset_m``
+                                        for ``state``) in units of ``PAD_NEAR_SCALE_M``, its
+                                        length clipped to 1
 ===============================  =====  ======================================================
 
 ``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
@@ -70,6 +73,12 @@ altitude outside, while ``home_offset_m``, normalised over chases that range ten
 metres, puts 0.3 m and 0.7 m a few hundredths of a standard deviation apart. Scaled by
 ``HOME_NEAR_SCALE_M`` and clipped, the edge sits at 0.5 units; far from home only the
 direction is left, which ``home_offset_m`` already carries.
+
+``pad_near`` does the same for the last decimetres of a touchdown: the reference holds at
+its gate 0.1 m above the feet's contact height, commits, and presses once the feet are
+on the pad, three states that the normalised pad offset, spread over the metres of a
+descent, puts a few hundredths of a standard deviation apart. Scaled by
+``PAD_NEAR_SCALE_M``, the gate and the contact are a fifth of a unit apart.
 
 ``last_command`` and ``command_average`` are the policy's own memory: what it has been
 commanding. A teacher with internal state (the reference policy's mission phase: chasing,
@@ -129,6 +138,9 @@ COMMAND_AVERAGE_TAU_S = 1.0
 #: Metres per unit of ``home_near``: twice the reference's home landing radius, so that
 #: its edge is resolved and the feature saturates soon after.
 HOME_NEAR_SCALE_M = 1.0
+#: Metres per unit of ``pad_near``: the body's height over the pad at the touchdown gate
+#: (0.3 m) sits inside it, so that the gate, the commit and the contact are resolved.
+PAD_NEAR_SCALE_M = 0.5
 
 _COMMON = {
     "home_offset_m": 3,
@@ -173,7 +185,7 @@ LEARNER_LAYOUTS: dict[str, dict[str, int]] = {
 
 #: Optional features of either mode (module docstring), appended after the layout's.
 LEARNER_EXTRAS: dict[str, int] = {"battery_reserve": 1, "last_command": 4,
-                                  "command_average": 4, "home_near": 2}
+                                  "command_average": 4, "home_near": 2, "pad_near": 3}
 #: The extras computed from the commands sent (they need ``record_command``).
 COMMAND_EXTRAS = ("last_command", "command_average")
 
@@ -235,13 +247,40 @@ def home_near(home_forward_m: float, home_left_m: float) -> list[float]:
     return [x, y]
 
 
+def pad_near(pad_offset_m: Sequence[float]) -> list[float]:
+    """The ``pad_near`` feature of one heading-frame pad offset (module docstring)."""
+    x, y, z = (float(v) / PAD_NEAR_SCALE_M for v in pad_offset_m)
+    length = math.sqrt(x * x + y * y + z * z)
+    if length > 1.0:
+        x, y, z = x / length, y / length, z / length
+    return [x, y, z]
+
+
+def _start_of(obs_mode: str, key: str) -> int:
+    """Where ``key`` starts in the layout's feature values."""
+    start = 0
+    for name, size in LEARNER_LAYOUTS[obs_mode].items():
+        if name == key:
+            return start
+        start += size
+    raise KeyError(key)
+
+
+#: Where ``pad_near`` reads the pad offset: the dead-reckoned tag memory (it holds the
+#: last fix while the tag is out of view, as it is at contact), or the privileged offset.
+_PAD_OFFSET_START = {"sensors": _start_of("sensors", "tag_memory_offset_m"),
+                     "state": _start_of("state", "pad_offset_m")}
+
+
 #: How each observation-only optional feature is computed (``LEARNER_EXTRAS`` sizes); the
 #: command extras are computed by :class:`LearnerFeatures` from the commands it recorded.
-#: Each takes the raw observation and the learner features so far (the layout's come first,
-#: ``home_offset_m`` leading).
+#: Each takes the raw observation, the learner features so far (the layout's come first,
+#: ``home_offset_m`` leading) and the observation mode.
 _EXTRA_FEATURES: dict[str, Any] = {
-    "battery_reserve": lambda obs, values: [battery_reserve(obs["battery_soc"][0])],
-    "home_near": lambda obs, values: home_near(values[0], values[1]),
+    "battery_reserve": lambda obs, values, mode: [battery_reserve(obs["battery_soc"][0])],
+    "home_near": lambda obs, values, mode: home_near(values[0], values[1]),
+    "pad_near": lambda obs, values, mode: pad_near(
+        values[_PAD_OFFSET_START[mode]:_PAD_OFFSET_START[mode] + 3]),
 }
 
 
@@ -366,7 +405,7 @@ class LearnerFeatures:
                                         else self._command_average)
                 values += [*_heading(c, s, vx, vy), vz, yaw_rate]
             else:
-                values += _EXTRA_FEATURES[extra](obs, values)
+                values += _EXTRA_FEATURES[extra](obs, values, self.obs_mode)
         buffer = np.asarray(values, dtype=np.float32)
         return {key: buffer[part] for key, part in self._slices.items()}
 
