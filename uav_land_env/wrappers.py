@@ -58,7 +58,8 @@ home_near                        2      the horizontal home offset (heading fram
                                         ``HOME_NEAR_SCALE_M``, its length clipped to 1
 pad_near                         3      the pad offset (``tag_memory_offset_m``; ``pad_offset_m``
                                         for ``state``) in units of ``PAD_NEAR_SCALE_M``, its
-                                        length clipped to 1
+                                        length clipped to 1 (0 before the first tag fix, as
+                                        the memory is; ``tag_age_s`` tells the two apart)
 ===============================  =====  ======================================================
 
 ``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
