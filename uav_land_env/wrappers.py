@@ -239,49 +239,40 @@ def battery_reserve(battery_soc: float) -> float:
     return min(1.0, max(-1.0, margin))
 
 
+def _near(offset_m: Sequence[float], scale_m: float) -> list[float]:
+    """``offset_m`` in units of ``scale_m``, its length clipped to 1 (the ``*_near``
+    features: resolved near the target, the direction only far from it)."""
+    units = [float(v) / scale_m for v in offset_m]
+    length = math.hypot(*units)
+    if length > 1.0:
+        units = [u / length for u in units]
+    return units
+
+
 def home_near(home_forward_m: float, home_left_m: float) -> list[float]:
     """The ``home_near`` feature of one heading-frame home offset (module docstring)."""
-    x, y = home_forward_m / HOME_NEAR_SCALE_M, home_left_m / HOME_NEAR_SCALE_M
-    length = math.hypot(x, y)
-    if length > 1.0:
-        x, y = x / length, y / length
-    return [x, y]
+    return _near((home_forward_m, home_left_m), HOME_NEAR_SCALE_M)
 
 
 def pad_near(pad_offset_m: Sequence[float]) -> list[float]:
     """The ``pad_near`` feature of one heading-frame pad offset (module docstring)."""
-    x, y, z = (float(v) / PAD_NEAR_SCALE_M for v in pad_offset_m)
-    length = math.sqrt(x * x + y * y + z * z)
-    if length > 1.0:
-        x, y, z = x / length, y / length, z / length
-    return [x, y, z]
-
-
-def _start_of(obs_mode: str, key: str) -> int:
-    """Where ``key`` starts in the layout's feature values."""
-    start = 0
-    for name, size in LEARNER_LAYOUTS[obs_mode].items():
-        if name == key:
-            return start
-        start += size
-    raise KeyError(key)
+    return _near(pad_offset_m, PAD_NEAR_SCALE_M)
 
 
 #: Where ``pad_near`` reads the pad offset: the dead-reckoned tag memory (it holds the
 #: last fix while the tag is out of view, as it is at contact), or the privileged offset.
-_PAD_OFFSET_START = {"sensors": _start_of("sensors", "tag_memory_offset_m"),
-                     "state": _start_of("state", "pad_offset_m")}
+_PAD_OFFSET_KEY = {"sensors": "tag_memory_offset_m", "state": "pad_offset_m"}
 
 
 #: How each observation-only optional feature is computed (``LEARNER_EXTRAS`` sizes); the
 #: command extras are computed by :class:`LearnerFeatures` from the commands it recorded.
-#: Each takes the raw observation, the learner features so far (the layout's come first,
-#: ``home_offset_m`` leading) and the observation mode.
+#: Each takes the raw observation, the learner features so far (the layout's come first)
+#: and the :class:`LearnerFeatures` computing them (its mode and where each feature sits).
 _EXTRA_FEATURES: dict[str, Any] = {
-    "battery_reserve": lambda obs, values, mode: [battery_reserve(obs["battery_soc"][0])],
-    "home_near": lambda obs, values, mode: home_near(values[0], values[1]),
-    "pad_near": lambda obs, values, mode: pad_near(
-        values[_PAD_OFFSET_START[mode]:_PAD_OFFSET_START[mode] + 3]),
+    "battery_reserve": lambda obs, values, f: [battery_reserve(obs["battery_soc"][0])],
+    "home_near": lambda obs, values, f: home_near(*values[f._slices["home_offset_m"]][:2]),
+    "pad_near": lambda obs, values, f: pad_near(
+        values[f._slices[_PAD_OFFSET_KEY[f.obs_mode]]]),
 }
 
 
@@ -339,6 +330,7 @@ class LearnerFeatures:
         self.obs_mode = obs_mode
         self.control_dt_s = float(control_dt_s)
         self.home_xy_m = (float(home_xy_m[0]), float(home_xy_m[1]))
+        # Where each feature sits in the flat buffer (the extras read the layout's too).
         self._slices: dict[str, slice] = {}
         offset = 0
         for key, size in learner_layout(obs_mode, self.extras).items():
@@ -406,7 +398,7 @@ class LearnerFeatures:
                                         else self._command_average)
                 values += [*_heading(c, s, vx, vy), vz, yaw_rate]
             else:
-                values += _EXTRA_FEATURES[extra](obs, values, self.obs_mode)
+                values += _EXTRA_FEATURES[extra](obs, values, self)
         buffer = np.asarray(values, dtype=np.float32)
         return {key: buffer[part] for key, part in self._slices.items()}
 
