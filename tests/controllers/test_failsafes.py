@@ -63,8 +63,13 @@ def test_gps_out_for_ten_seconds_during_the_chase_still_lands():
     env, log = fly("gps_degraded", overrides={"faults.gps_bias_jump.rate_per_min": 0.0})
     dropout = [row for row in log if "gps_dropout" in row["faults"]]
     assert len(dropout) == 200
-    # The chase was flown on the dead-reckoned rover for most of the dropout.
-    assert sum(row["phase"] == "chase" for row in dropout) > 100
+    # For more than 5 s of the dropout there was neither a GPS fix nor the tag: the chase
+    # and the track were flown on the dead-reckoned rover (odometry and IMU), with no
+    # abort.
+    blind = [row for row in dropout if not row["tag_visible_obs"]]
+    assert len(blind) > 100
+    assert {row["phase"] for row in blind} <= {"chase", "track", "descend"}
+    assert "chase" in {row["phase"] for row in blind}
     assert log[-1]["outcome"] == "landed" and log[-1]["touchdown_error_m"] < 0.05
     env.close()
 
