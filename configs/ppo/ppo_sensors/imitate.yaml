@@ -17,14 +17,15 @@ student:
   gamma: 0.995
   # The state of charge above the mission's battery guard, scaled so that the guard's
   # threshold is resolvable (uav_land_env.wrappers); raw, not normalised.
-  extras: [battery_reserve]
+  extras: [battery_reserve, last_command, command_average, home_near, pad_near]
   # Every continuous feature; the 0/1 flags (armed, mode, *_new, tag_visible, ids) stay raw.
   norm_obs_keys: [home_offset_m, drone_velocity_mps, gravity_body,
                   drone_angular_velocity_radps, battery_soc, rover_gps_offset_m,
                   rover_gps_fit_offset_m, rover_gps_velocity_mps, rover_gps_age_s,
                   rover_odom_velocity_mps, rover_odom_age_s, rover_imu_yaw_rate_radps,
                   rover_imu_age_s, tag_offset_m, tag_heading, tag_age_s, tag_pixel_center_px,
-                  tag_reprojection_error_px, tag_memory_offset_m, pad_velocity_mps]
+                  tag_reprojection_error_px, tag_memory_offset_m, pad_velocity_mps,
+                  last_command, command_average]
 dagger:
   iterations: 12
   episodes_per_iteration: 100
@@ -36,6 +37,7 @@ dagger:
   min_gradient_steps: 3000
   batch_size: 1024
   learning_rate: 1.0e-3
+  input_noise: {last_command: 1.0}
   max_episode_steps: 2400
 curriculum:
   advance_at_success: 0.8
