@@ -3,7 +3,7 @@ description: >
   actor on the frame-invariant learner observation built from the privileged state
   observation (truth); the reference policy flies from the sensors observation and labels
   every state the student visits. The mixture covers the standard suite: every trajectory kind, speeds to
-  3.5 m/s, start bearings all round home, wind, randomisation, every fault kind and
+  10 m/s, start bearings all round home, wind, randomisation, every fault kind and
   low-battery starts that must end in an abort.
 obs_mode: state
 tag_source: geometric
@@ -15,14 +15,15 @@ student:
   # imitated behaviour (the mean is what imitation fits).
   log_std_init: -2.3
   gamma: 0.995
-  # The state of charge above the mission's battery guard, scaled so that the guard's
-  # threshold is resolvable (uav_land_env.wrappers); raw, not normalised.
-  extras: [battery_reserve]
+  # Learner extras (uav_land_env.wrappers): the state of charge above the battery guard,
+  # the home and pad offsets scaled so that the teacher's thresholds are resolvable (raw,
+  # not normalised), and the student's own command memory (normalised below).
+  extras: [battery_reserve, last_command, command_average, home_near, pad_near]
   # Every continuous feature; the 0/1 flags (armed, mode) stay raw.
   norm_obs_keys: [home_offset_m, drone_velocity_mps, gravity_body,
                   drone_angular_velocity_radps, battery_soc, pad_offset_m,
                   pad_relative_velocity_mps, pad_velocity_mps, pad_heading,
-                  rover_yaw_rate_radps]
+                  rover_yaw_rate_radps, last_command, command_average]
 dagger:
   iterations: 12
   episodes_per_iteration: 100
@@ -34,6 +35,9 @@ dagger:
   min_gradient_steps: 3000
   batch_size: 1024
   learning_rate: 1.0e-3
+  # Noise on the remembered command, in the fit only: the student must not learn to
+  # repeat whatever was sent last instead of reading the scene.
+  input_noise: {last_command: 1.0}
   max_episode_steps: 2400
 curriculum:
   advance_at_success: 0.8
