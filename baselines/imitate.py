@@ -62,7 +62,8 @@ from baselines.action_fit import fit_action_mean
 from baselines.evaluate import ABORT_SCENARIOS
 from baselines.imitation_config import ImitationConfig, MixtureComponent, load_imitation_config
 from baselines.imitation_flights import Flight, FlightPool
-from baselines.normalization import save_statistics
+from baselines.normalization import FrozenNormalizer, save_statistics
+from baselines.numpy_actor import NumpyActor
 from uav_land_env import ENV_ID
 from uav_land_env.wrappers import (
     LearnerFeatures,
@@ -114,22 +115,29 @@ class Student:
                          policy_kwargs=policy_kwargs, gamma=config.gamma)
         self.policy = self.model.policy
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.learning_rate)
-        space = self.model.action_space
-        self.low, self.high = space.low.astype(np.float32), space.high.astype(np.float32)
+        self._actor: NumpyActor | None = None
+        self._normalize: Any = None
 
     def act(self, features: dict[str, np.ndarray]) -> np.ndarray:
-        """The deterministic action for one learner observation."""
-        import torch
+        """The deterministic action for one learner observation.
 
-        normalised = self.holder.normalize_obs({k: v[None] for k, v in features.items()})
-        with torch.no_grad():
-            obs = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in normalised.items()}
-            mean = self.policy.get_distribution(obs).distribution.mean
-        return np.clip(mean.numpy()[0], self.low, self.high)
+        Computed as evaluation computes it (:class:`~baselines.policy_loading.PPOPolicy`):
+        the statistics' float32 normalisation and the float64 numpy actor, so the student
+        that DAgger flies and selects is, to the bit, the one ``--policy ppo:`` evaluates.
+        """
+        if self._actor is None:  # a snapshot of the weights and statistics as they are now
+            self._actor = NumpyActor(self.policy)
+            self._normalize = FrozenNormalizer(self.holder).normalize_obs
+        return self._actor(self._normalize(features), False)
+
+    def changed(self) -> None:
+        """Say that the weights or statistics changed: the next :meth:`act` re-reads them."""
+        self._actor = None
 
     def update_statistics(self, batch: dict[str, np.ndarray]) -> None:
         for key in self.config.norm_obs_keys:
             self.holder.obs_rms[key].update(batch[key])
+        self.changed()
 
     def fit(self, observations: dict[str, np.ndarray], labels: np.ndarray,
             rng: np.random.Generator, pad_distance_m: np.ndarray | None = None) -> float:
@@ -144,10 +152,12 @@ class Student:
         weights = None
         if c.near_pad_weight != 1.0 and pad_distance_m is not None:
             weights = np.where(pad_distance_m <= c.near_pad_distance_m, c.near_pad_weight, 1.0)
-        return fit_action_mean(self.policy, self.optimizer,
+        loss = fit_action_mean(self.policy, self.optimizer,
                                self.holder.normalize_obs(observations), labels, c.epochs,
                                c.batch_size, rng, c.min_gradient_steps, weights=weights,
                                input_noise=dict(c.input_noise))
+        self.changed()
+        return loss
 
     def save(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)

@@ -74,6 +74,7 @@ def load_student(student, path: Path) -> None:
     for key, (mean, var, count) in saved["obs_rms"].items():
         stats = student.holder.obs_rms[key]
         stats.mean, stats.var, stats.count = np.array(mean), np.array(var), count
+    student.changed()
 
 
 class FlightPool:

@@ -12,6 +12,10 @@ A pickle runs any code it holds when loaded, so a model folder from elsewhere is
 (:func:`write_statistics_npz`). :func:`load_statistics` reads the ``.npz`` when there is
 one, without pickle, and falls back to the pickle only for models saved before it, with a
 ``UserWarning`` that names the file. (SB3's ``model.zip`` holds pickled objects too.)
+
+:class:`FrozenNormalizer` normalises with a snapshot of the statistics, for policies that
+act one observation at a time: SB3's ``normalize_obs`` deep-copies the observation dict on
+every call, which costs more than the actor network itself.
 """
 
 from __future__ import annotations
@@ -45,6 +49,49 @@ def normalized(venv, hp: Mapping[str, Any], training: bool):
     if not training:
         kwargs["norm_reward"] = False
     return VecNormalize(venv, training=training, gamma=hp.get("gamma", 0.99), **kwargs)
+
+
+class FrozenNormalizer:
+    """``VecNormalize.normalize_obs`` with the statistics of one moment, bit for bit.
+
+    The result is the float32 array SB3 computes, ``clip((obs - mean) / sqrt(var + eps),
+    -clip_obs, clip_obs)``, per normalised key; the other keys are passed through as the
+    same array objects (SB3 returns copies; nothing downstream writes into them). Later
+    changes to ``normalizer``'s statistics are not seen: build a new one after updating
+    them.
+
+    Args:
+        normalizer: an SB3 ``VecNormalize`` (or what :func:`load_statistics` returns).
+    """
+
+    def __init__(self, normalizer: Any) -> None:
+        self.norm_obs = bool(normalizer.norm_obs)
+        self.clip_obs = float(normalizer.clip_obs)
+        obs_rms = getattr(normalizer, "obs_rms", None)
+        self._dict = isinstance(obs_rms, dict)
+        if not self.norm_obs or obs_rms is None:
+            self._stats: Any = None
+        elif self._dict:
+            keys = (list(obs_rms) if normalizer.norm_obs_keys is None
+                    else list(normalizer.norm_obs_keys))
+            self._stats = {key: (obs_rms[key].mean.copy(),
+                                 np.sqrt(obs_rms[key].var + normalizer.epsilon))
+                           for key in keys}
+        else:
+            self._stats = (obs_rms.mean.copy(), np.sqrt(obs_rms.var + normalizer.epsilon))
+
+    def normalize_obs(self, obs: Any) -> Any:
+        """The normalised observation (a dict of arrays, or one array)."""
+        if self._stats is None:
+            return {key: value for key, value in obs.items()} if isinstance(obs, dict) else obs
+        if not self._dict:
+            mean, std = self._stats
+            return np.clip((obs - mean) / std, -self.clip_obs, self.clip_obs).astype(np.float32)
+        out = dict(obs)
+        for key, (mean, std) in self._stats.items():
+            out[key] = np.clip((obs[key] - mean) / std, -self.clip_obs,
+                               self.clip_obs).astype(np.float32)
+        return out
 
 
 def vecnormalize_path(model_path: str | Path) -> Path | None:

@@ -27,7 +27,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from baselines.normalization import load_statistics, trained_with_normalization, vecnormalize_path
+from baselines.normalization import (
+    FrozenNormalizer,
+    load_statistics,
+    trained_with_normalization,
+    vecnormalize_path,
+)
 from baselines.numpy_actor import NumpyActor
 from baselines.ppo_config import TRAINABLE_OBS_MODES
 from baselines.training_envs import RL_EXTRA_HINT
@@ -124,6 +129,9 @@ class PPOPolicy:
                  path: Path, learner_features: Any = None) -> None:
         self.model = model
         self.normalizer = normalizer
+        # The statistics are frozen at evaluation: normalise without SB3's deep copies.
+        self._normalize = (None if normalizer is None
+                           else FrozenNormalizer(normalizer).normalize_obs)
         self.obs_mode = obs_mode
         self.path = path
         self.learner_features = learner_features
@@ -149,8 +157,8 @@ class PPOPolicy:
             starts = True if episode_start is None and self._first_call else episode_start
             observation = self.learner_features(observation, starts)
         self._first_call = False
-        if self.normalizer is not None:
-            observation = self.normalizer.normalize_obs(observation)
+        if self._normalize is not None:
+            observation = self._normalize(observation)
         if deterministic and state is None and self._actor is not None:
             # float64 numpy: the same action on every machine (baselines/numpy_actor.py).
             vectorized = self._is_vectorized(observation, self.model.observation_space)

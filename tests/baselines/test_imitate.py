@@ -365,3 +365,38 @@ def test_worker_processes_train_the_same_student(tmp_path: Path) -> None:
             assert one[key] == two[key], key
     with pytest.raises(ValueError, match="workers"):
         imitate(config, tmp_path / "w0", progress=False, workers=0)
+
+
+def test_the_student_dagger_flies_is_the_one_evaluation_loads(tmp_path: Path) -> None:
+    """DAgger's student acts as ``--policy ppo:`` does, to the bit, after every change of
+    its weights or statistics (the action is computed from a snapshot of both)."""
+    import gymnasium as gym
+
+    from baselines.policy_loading import load_ppo_policy
+    from uav_land_env.wrappers import LearnerFeatures
+
+    config = load_imitation_config(_write(tmp_path, TINY.format(obs_mode="sensors")))
+    student = Student(config, seed=0)
+    env = gym.make("MovingPadLanding-v0", obs_mode="sensors", scenario="seed_straight")
+    rng = np.random.default_rng(0)
+    for round_index in range(2):
+        if round_index:  # change the weights and the statistics
+            n = 256
+            obs = {key: rng.normal(size=(n, *space.shape)).astype(np.float32)
+                   for key, space in student.model.observation_space.spaces.items()}
+            student.update_statistics(obs)
+            student.fit(obs, rng.normal(size=(n, 4)).astype(np.float32), rng)
+        folder = tmp_path / f"saved{round_index}"
+        student.save(folder)
+        policy = load_ppo_policy(folder, env)
+        features = LearnerFeatures("sensors", env.unwrapped.config.sim.control_dt_s)
+        raw, _ = env.reset(seed=round_index)
+        start = True
+        for _ in range(30):
+            expected, _ = policy.predict(raw, episode_start=start, deterministic=True)
+            start = False
+            action = features.to_world(student.act(features(raw)))
+            assert action.dtype == expected.dtype
+            np.testing.assert_array_equal(action, expected)
+            raw, *_ = env.step(action)
+    env.close()
