@@ -11,7 +11,9 @@ Two loops, each timed in fresh processes that alternate between this checkout an
   (``baselines.evaluate.evaluate``); env steps per second.
 
 Both fly the same seeds of ``seed_straight`` and ``circle`` with the same model and recipe
-(this checkout's), on one core each.
+(this checkout's), on one core each. The timings include what the loops build once per
+scenario (an env, and for evaluation the loaded model), as the CLI does; use a few
+episodes per scenario so that the steps dominate.
 
 Run:  python benchmarks/learner_speed_vs_commit.py --baseline /tmp/base [--rounds 5]
 Writes results/benchmarks/learner_speed_vs_commit.{json,md}.
