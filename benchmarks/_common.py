@@ -7,8 +7,11 @@ import os
 import platform
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from tqdm import tqdm
 
 RESULTS_DIR = Path(__file__).resolve().parent.parent / "results" / "benchmarks"
 
@@ -22,12 +25,37 @@ def pin_to_one_core() -> int | None:
     return None
 
 
-def machine_facts() -> dict[str, Any]:
+def git_commit(tree: str | Path | None = None) -> str:
+    """The short commit of the checkout at ``tree`` (default: the working directory's), or
+    ``""`` where git cannot say."""
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, check=False).stdout.strip()
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=tree,
+                              capture_output=True, text=True, check=False).stdout.strip()
     except OSError:
-        commit = ""
+        return ""
+
+
+def add_baseline_arguments(parser, rounds: int) -> None:
+    """``--baseline`` (another checkout to compare with) and ``--rounds``, for the
+    ``*_vs_commit`` scripts."""
+    parser.add_argument("--baseline", required=True,
+                        help="another checkout of the project to compare with")
+    parser.add_argument("--rounds", type=int, default=rounds, help="alternating rounds")
+
+
+def alternating_rounds(rounds: int, measure: Callable[[Path], Any], baseline: Path,
+                       this: Path) -> dict[str, list[Any]]:
+    """``{"this": [...], "baseline": [...]}``: ``measure`` of each checkout, ``rounds``
+    times, the baseline first in every round, so that the machine's drifts hit both alike."""
+    results: dict[str, list[Any]] = {"this": [], "baseline": []}
+    for _ in tqdm(range(rounds), desc="rounds"):
+        results["baseline"].append(measure(baseline))
+        results["this"].append(measure(this))
+    return results
+
+
+def machine_facts() -> dict[str, Any]:
+    commit = git_commit()
     return {
         "python": platform.python_version(),
         "machine": platform.machine(),

@@ -20,10 +20,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import add_out_argument, machine_facts, markdown_table, write_results  # noqa: E402
+from _common import (  # noqa: E402
+    add_baseline_arguments,
+    add_out_argument,
+    alternating_rounds,
+    git_commit,
+    machine_facts,
+    markdown_table,
+    write_results,
+)
 from env_throughput import setpoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -58,17 +64,9 @@ def _rate(tree: Path, steps: int) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def _commit(tree: Path) -> str:
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=tree,
-                         capture_output=True, text=True)
-    return out.stdout.strip() or "unknown"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--baseline", required=True,
-                        help="another checkout of the project to compare with")
-    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds")
+    add_baseline_arguments(parser, rounds=5)
     parser.add_argument("--steps", type=int, default=2000, help="env steps per process")
     add_out_argument(parser)
     args = parser.parse_args()
@@ -78,16 +76,15 @@ def main() -> None:
                      "(no uav_land_env/__init__.py there)")
     if args.rounds < 1 or args.steps < 1:
         parser.error("--rounds and --steps must be positive")
-    rates: dict[str, list[float]] = {"this": [], "baseline": []}
-    for _ in tqdm(range(args.rounds), desc="rounds"):
-        rates["baseline"].append(_rate(baseline, args.steps))
-        rates["this"].append(_rate(ROOT, args.steps))
+    rates = alternating_rounds(args.rounds, lambda tree: _rate(tree, args.steps),
+                               baseline, ROOT)
     this, base = statistics.median(rates["this"]), statistics.median(rates["baseline"])
     # Each round's pair ran back to back, so its ratio cancels the slow drifts of a shared
     # machine that the two medians keep.
     paired = [a / b for a, b in zip(rates["this"], rates["baseline"], strict=True)]
     ratio = statistics.median(paired)
-    commits = {"this": _commit(ROOT), "baseline": _commit(baseline)}
+    commits = {"this": git_commit(ROOT) or "unknown",
+               "baseline": git_commit(baseline) or "unknown"}
     payload = {"benchmark": "env_speed_vs_commit", "steps_per_process": args.steps,
                "rounds": args.rounds, "commits": commits, "steps_per_s_all": rates,
                "steps_per_s_median": {"this": this, "baseline": base},

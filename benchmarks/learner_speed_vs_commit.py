@@ -29,10 +29,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import add_out_argument, machine_facts, markdown_table, write_results  # noqa: E402
+from _common import (  # noqa: E402
+    add_baseline_arguments,
+    add_out_argument,
+    alternating_rounds,
+    git_commit,
+    machine_facts,
+    markdown_table,
+    write_results,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 MODEL = ROOT / "results" / "models" / "ppo_sensors"
@@ -88,17 +94,9 @@ def _rates(tree: Path, episodes: int) -> dict[str, float]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _commit(tree: Path) -> str:
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=tree,
-                         capture_output=True, text=True)
-    return out.stdout.strip() or "unknown"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--baseline", required=True,
-                        help="another checkout of the project to compare with")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds")
+    add_baseline_arguments(parser, rounds=3)
     parser.add_argument("--episodes", type=int, default=2,
                         help="episodes per scenario and loop in each process")
     add_out_argument(parser)
@@ -109,11 +107,10 @@ def main() -> None:
                      "(no baselines/imitate.py there)")
     if args.rounds < 1 or args.episodes < 1:
         parser.error("--rounds and --episodes must be positive")
-    rates: dict[str, list[dict[str, float]]] = {"this": [], "baseline": []}
-    for _ in tqdm(range(args.rounds), desc="rounds"):
-        rates["baseline"].append(_rates(baseline, args.episodes))
-        rates["this"].append(_rates(ROOT, args.episodes))
-    commits = {"this": _commit(ROOT), "baseline": _commit(baseline)}
+    rates = alternating_rounds(args.rounds, lambda tree: _rates(tree, args.episodes),
+                               baseline, ROOT)
+    commits = {"this": git_commit(ROOT) or "unknown",
+               "baseline": git_commit(baseline) or "unknown"}
     summary: dict[str, dict[str, float | list[float]]] = {}
     rows = []
     for loop, label in LOOPS.items():
