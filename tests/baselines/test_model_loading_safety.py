@@ -1,5 +1,6 @@
 """Model folders are code (issue 14, item 6): normalisation statistics load without pickle
-where they can, and the pickle fallback for old models says that it runs code."""
+where they can, and the pickle fallback for old models says that it runs code. Also: the
+frozen normaliser that policies act through is SB3's ``normalize_obs``, bit for bit."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize  # noqa: 
 import uav_land_env  # noqa: E402, F401  (registers the env)
 from baselines.cli import main  # noqa: E402
 from baselines.normalization import (  # noqa: E402
+    FrozenNormalizer,
     load_statistics,
     read_statistics_npz,
     save_statistics,
@@ -58,7 +60,10 @@ def _trained_normalizer(flat: bool = False, **kwargs) -> VecNormalize:
 
 
 def _assert_same_normalisation(a, b, observation) -> None:
-    x, y = a.normalize_obs(observation), b.normalize_obs(observation)
+    _assert_same_observation(a.normalize_obs(observation), b.normalize_obs(observation))
+
+
+def _assert_same_observation(x, y) -> None:
     if isinstance(x, dict):
         assert x.keys() == y.keys()
         for key in x:
@@ -176,3 +181,37 @@ def test_evaluate_help_says_a_model_folder_is_code(capsys: pytest.CaptureFixture
     text = " ".join(capsys.readouterr().out.split())
     assert "a model folder is code" in text
     assert "can run any command; load only models you trust" in text
+
+
+@pytest.mark.parametrize("kwargs", [
+    {},
+    {"norm_obs_keys": ["drone_position_m", "relative_velocity_mps"], "clip_obs": 0.5,
+     "epsilon": 1e-4},
+    {"norm_obs_keys": []},
+    {"flat": True},
+    {"norm_obs": False},
+])
+def test_the_frozen_normaliser_normalises_as_sb3_does(kwargs: dict) -> None:
+    normalizer = _trained_normalizer(**kwargs)
+    frozen = FrozenNormalizer(normalizer)
+    batch = normalizer.get_original_obs()
+    single = ({key: value[0] for key, value in batch.items()} if isinstance(batch, dict)
+              else batch[0])
+    for obs in (batch, single):
+        before = ({k: v.copy() for k, v in obs.items()} if isinstance(obs, dict)
+                  else obs.copy())
+        _assert_same_normalisation(frozen, normalizer, obs)
+        _assert_same_observation(obs, before)  # the input is left alone
+
+
+def test_the_frozen_normaliser_keeps_the_statistics_it_was_built_with() -> None:
+    normalizer = _trained_normalizer()
+    frozen = FrozenNormalizer(normalizer)
+    obs = normalizer.get_original_obs()
+    expected = normalizer.normalize_obs(obs)
+    for _ in range(5):  # the running statistics move on
+        normalizer.step(np.array([normalizer.action_space.sample()]))
+    moved = normalizer.normalize_obs(obs)
+    assert not np.array_equal(moved["drone_position_m"], expected["drone_position_m"])
+    _assert_same_observation(frozen.normalize_obs(obs), expected)
+    _assert_same_observation(FrozenNormalizer(normalizer).normalize_obs(obs), moved)
