@@ -152,8 +152,10 @@ class Student:
         weights = None
         if c.near_pad_weight != 1.0 and pad_distance_m is not None:
             weights = np.where(pad_distance_m <= c.near_pad_distance_m, c.near_pad_weight, 1.0)
-        loss = fit_action_mean(self.policy, self.optimizer,
-                               self.holder.normalize_obs(observations), labels, c.epochs,
+        # The statistics do not change during a fit; SB3's normalize_obs would deep-copy
+        # the whole dataset first.
+        normalised = FrozenNormalizer(self.holder).normalize_obs(observations)
+        loss = fit_action_mean(self.policy, self.optimizer, normalised, labels, c.epochs,
                                c.batch_size, rng, c.min_gradient_steps, weights=weights,
                                input_noise=dict(c.input_noise))
         self.changed()
