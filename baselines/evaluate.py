@@ -90,7 +90,7 @@ class RandomPolicy:
 def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     """Build a policy from its command-line name: ``reference`` (the MPC pipeline with its
     pad-motion model; ``reference:pad_motion`` is the same policy), ``reference:constant_velocity``
-    (the seed's model, the shipped PPO-state agent's teacher), ``random``, ``ppo:PATH`` (an SB3
+    (the seed's constant-velocity pad model), ``random``, ``ppo:PATH`` (an SB3
     model) or ``rllib:PATH`` (a checkpoint of ``uav-land train --backend rllib``)."""
     if not isinstance(spec, str):
         raise TypeError(f"policy must be a string ({POLICY_CHOICES}), got {spec!r}")

@@ -59,6 +59,11 @@ class GuidanceConfig:
     * ``correction_speed_*``, ``reacquire_climb_mps``, ``contact_press_speed_mps``: a
       correction-speed cap near the pad, a climb to re-acquire a lost tag, and pressing the
       feet on the pad after contact (the seed's PX4 LAND + disarm did the latter).
+    * ``home_landing_exit_radius_m``: the descent onto home, once begun inside
+      ``home_landing_radius_m``, goes on until the estimated position leaves this wider
+      radius (see :func:`home_descent_continues`). With the single radius, the drone
+      position estimate's noise (a few decimetres) carried it back and forth across the
+      edge, and each crossing outward climbed back to the target altitude.
     """
 
     target_altitude_m: float = 4.0
@@ -91,6 +96,7 @@ class GuidanceConfig:
     correction_speed_base_mps: float = 0.3
     correction_speed_per_m: float = 0.6
     home_landing_radius_m: float = 0.5
+    home_landing_exit_radius_m: float = 1.0
     home_descent_mps: float = 0.7
     gate_approach_gain_per_s: float = 2.0
     gate_approach_min_mps: float = 0.05
@@ -100,7 +106,8 @@ class GuidanceConfig:
         for name in ("altitude_gain_per_s", "max_climb_mps", "max_sink_mps", "chase_gain_per_s",
                      "chase_max_speed_mps", "descent_rate_mps", "touchdown_speed_mps",
                      "touchdown_height_m", "touchdown_max_error_m", "funnel_min_error_m",
-                     "yaw_gain", "home_landing_radius_m", "home_descent_mps",
+                     "yaw_gain", "home_landing_radius_m", "home_landing_exit_radius_m",
+                     "home_descent_mps",
                      "reacquire_climb_mps", "correction_speed_base_mps", "contact_margin_m",
                      "contact_press_speed_mps", "touchdown_max_relative_speed_mps",
                      "touchdown_abort_error_m", "touchdown_abort_relative_speed_mps"):
@@ -124,6 +131,12 @@ class GuidanceConfig:
                 "guidance.touchdown_max_relative_speed_mps "
                 f"({self.touchdown_abort_relative_speed_mps:g} <= "
                 f"{self.touchdown_max_relative_speed_mps:g})"
+            )
+        if self.home_landing_exit_radius_m < self.home_landing_radius_m:
+            raise ValueError(
+                "guidance.home_landing_exit_radius_m must be at least "
+                f"guidance.home_landing_radius_m ({self.home_landing_exit_radius_m:g} < "
+                f"{self.home_landing_radius_m:g}): the descent would stop where it begins"
             )
 
 
@@ -316,13 +329,27 @@ def yaw_rate_radps(
     return max(-config.yaw_rate_limit_radps, min(config.yaw_rate_limit_radps, rate))
 
 
+def home_descent_continues(config: GuidanceConfig, home_distance_m: float,
+                           descending: bool) -> bool:
+    """Whether a return to launch descends now: inside ``home_landing_radius_m`` of home,
+    or, once the descent has begun, inside the wider ``home_landing_exit_radius_m`` (a
+    hysteresis: position noise at the edge does not stop the descent)."""
+    radius = config.home_landing_exit_radius_m if descending else config.home_landing_radius_m
+    return home_distance_m < radius
+
+
 def home_velocity_mps(
-    config: GuidanceConfig, drone_xyz_m: np.ndarray, home_xy_m: np.ndarray
+    config: GuidanceConfig, drone_xyz_m: np.ndarray, home_xy_m: np.ndarray,
+    descending: bool | None = None,
 ) -> np.ndarray:
-    """Return to launch: fly home at the target altitude, then descend onto it."""
+    """Return to launch: fly home at the target altitude, then descend onto it.
+    ``descending`` says whether to descend (:func:`home_descent_continues`); None decides by
+    ``home_landing_radius_m`` alone."""
     offset = home_xy_m - drone_xyz_m[:2]
     horizontal = chase_velocity_mps(config, drone_xyz_m[:2], home_xy_m, np.zeros(2))
-    if float(np.hypot(*offset)) < config.home_landing_radius_m:
+    if descending is None:
+        descending = float(np.hypot(*offset)) < config.home_landing_radius_m
+    if descending:
         vz = -config.home_descent_mps
     else:
         vz = altitude_hold_mps(config, float(drone_xyz_m[2]), config.target_altitude_m)

@@ -31,6 +31,7 @@ from controllers.guidance import (
     altitude_hold_mps,
     chase_velocity_mps,
     descent_velocity_mps,
+    home_descent_continues,
     home_velocity_mps,
     limit_correction_mps,
     reacquire_velocity_mps,
@@ -280,6 +281,7 @@ class ReferencePilot:
         self.tree = create_mission_tree(self.context, self.config.mission)
         self.last_command_mps = np.zeros(2)
         self.contact_tilt_rad: float | None = None  # the lean when the feet reached the pad
+        self.home_descending = False  # a return to launch has begun its descent onto home
         self.pad_height_m: float | None = None  # pad top in the drone's estimated frame
         self.relative_m: np.ndarray | None = None  # drone minus landing point, last known
         self.dead_reckoned_xy_m = np.zeros(2)  # integral of the drone's velocity estimate
@@ -481,7 +483,10 @@ class ReferencePilot:
             command = np.array([*horizontal, altitude_hold_mps(g, drone[2], g.target_altitude_m)])
             yaw_rate = yaw_rate_radps(g, yaw, self.ekf.velocity_mps, None)
         elif phase == "abort":
-            command = home_velocity_mps(g, drone, np.asarray(self.config.home_xy_m))
+            home = np.asarray(self.config.home_xy_m)
+            self.home_descending = home_descent_continues(
+                g, float(np.hypot(*(home - drone[:2]))), self.home_descending)
+            command = home_velocity_mps(g, drone, home, self.home_descending)
         else:  # track, descend, touchdown: the MPC regulates the drone onto the aim point
             x0 = relative if phase == "track" else aim_relative
             # The pad turns with the rover: the IMU yaw rate (0 when stale) lets the MPC

@@ -69,9 +69,10 @@ of the guard it is on. The scaled margin puts the guard at 0 with 0.2 % of charg
 0.1 unit. It is a fixed function of ``battery_soc``; nothing new is observed.
 
 ``home_near`` exists for the same reason at the end of a return to launch: the reference
-descends onto home only within ``home_landing_radius_m`` (0.5 m) of it and holds its
-altitude outside, while ``home_offset_m``, normalised over chases that range tens of
-metres, puts 0.3 m and 0.7 m a few hundredths of a standard deviation apart. Scaled by
+begins its descent onto home only within ``home_landing_radius_m`` (0.5 m) of it, goes on
+with it out to ``home_landing_exit_radius_m`` (1 m) and holds its altitude outside, while
+``home_offset_m``, normalised over chases that range tens of metres, puts 0.3 m and 0.7 m a
+few hundredths of a standard deviation apart. Scaled by
 ``HOME_NEAR_SCALE_M`` and clipped, the edge sits at 0.5 units; far from home only the
 direction is left, which ``home_offset_m`` already carries.
 

@@ -15,6 +15,7 @@ from controllers.guidance import (
     altitude_hold_mps,
     chase_velocity_mps,
     descent_velocity_mps,
+    home_descent_continues,
     home_velocity_mps,
     limit_correction_mps,
     predicted_contact_error_m,
@@ -262,6 +263,25 @@ def test_home_descends_only_within_the_landing_radius() -> None:
     np.testing.assert_allclose(far, [-1.8, -2.4, 2.0])  # climbs back to 4 m, at most 2 m/s
     edge = home_velocity_mps(G, np.array([0.5, 0.0, 4.0]), home)  # radius is strict
     np.testing.assert_allclose(edge, [-0.3, 0.0, 0.0])
+
+
+def test_home_descent_once_begun_goes_on_to_the_exit_radius() -> None:
+    # Entering needs 0.5 m; a descent under way stops only beyond 1.0 m, so estimate noise
+    # at the edge does not send the drone back up to the target altitude.
+    assert not home_descent_continues(G, 0.7, descending=False)
+    assert home_descent_continues(G, 0.4, descending=False)
+    assert home_descent_continues(G, 0.7, descending=True)
+    assert not home_descent_continues(G, 1.0, descending=True)  # strict, as the entry
+    drone, home = np.array([0.7, 0.0, 3.0]), np.zeros(2)
+    np.testing.assert_allclose(home_velocity_mps(G, drone, home, descending=True),
+                               [-0.42, 0.0, -0.7])
+    np.testing.assert_allclose(home_velocity_mps(G, drone, home, descending=False),
+                               [-0.42, 0.0, 1.0])  # holds: climbs back toward 4 m
+
+
+def test_home_exit_radius_below_the_landing_radius_is_refused() -> None:
+    with pytest.raises(ValueError, match="home_landing_exit_radius_m"):
+        GuidanceConfig(home_landing_radius_m=0.5, home_landing_exit_radius_m=0.4)
 
 
 # -- configuration -------------------------------------------------------------------------
