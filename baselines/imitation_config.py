@@ -7,7 +7,9 @@ policy (:mod:`baselines.imitate`). Its sections::
                                    # frame-invariant learner observation built from it)
     tag_source: geometric
     teacher: reference             # reference, or reference:constant_velocity (the seed's
-                                   # pad model, which the shipped students learned from)
+                                   # pad model, which the first students learned from)
+    training_overrides:            # env overrides under every mixture component's own
+      sensors.gps.noise_m: 0.0     # (the selection scenarios do not get them)
     student:                       # the SB3 PPO network the student is (so that
       net_arch: [256, 256]         # `uav-land train --init-model` fine-tunes it)
       activation_fn: Tanh
@@ -43,6 +45,13 @@ policy (:mod:`baselines.imitate`). Its sections::
 
 Every key is checked; an unknown or malformed one is a ``ValueError`` naming the file and
 the key.
+
+``training_overrides`` changes the worlds the training episodes fly in, not the ones the
+student is selected in. Its use is a ``state`` student: it reads the truth, while the
+teacher decides from noisy sensors, so in the teacher's noisy worlds the same true state
+gets different labels (descend or hold, as the estimate crosses a threshold) and the
+student learns their mean. With the sensor noise off, the teacher's decisions follow the
+truth the student reads; the selection still flies the standard scenarios.
 """
 
 from __future__ import annotations
@@ -60,7 +69,7 @@ from uav_land_env.wrappers import LEARNER_EXTRAS, LEARNER_LAYOUTS, learner_layou
 TEACHERS = ("reference", "reference:constant_velocity")
 
 _SECTIONS = {"obs_mode", "tag_source", "teacher", "student", "dagger", "curriculum", "selection",
-             "description"}
+             "description", "training_overrides"}
 _STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma", "extras"}
 _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
            "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps",
@@ -73,7 +82,8 @@ ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU")
 
 @dataclass(frozen=True)
 class MixtureComponent:
-    """One scenario of the training mixture, with its overrides and sampling weight."""
+    """One scenario of the training mixture, with its overrides (the recipe's
+    ``training_overrides`` under the component's own) and sampling weight."""
 
     name: str
     scenario: str
@@ -107,6 +117,7 @@ class ImitationConfig:
     near_pad_weight: float
     near_pad_distance_m: float
     input_noise: tuple[tuple[str, float], ...]
+    training_overrides: dict[str, Any]
     advance_at_success: float
     max_iterations_per_level: int
     components: tuple[MixtureComponent, ...]
@@ -216,6 +227,10 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
                                                         for lv in levels)):
         raise ValueError(f"{path}: curriculum.levels must be a non-empty list of non-empty "
                          "lists of mixture components")
+    training = top.get("training_overrides") or {}
+    if not isinstance(training, dict):
+        raise ValueError(f"{path}: training_overrides must be a mapping of dotted env keys "
+                         f"(e.g. sensors.gps.noise_m: 0.0), got {training!r}")
     components = []
     for level, entries in enumerate(levels):
         for i, entry in enumerate(entries):
@@ -225,15 +240,17 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
             overrides = entry.get("overrides") or {}
             if not isinstance(overrides, dict):
                 raise ValueError(f"{where}.overrides must be a mapping of dotted keys")
+            merged = {**training, **overrides}  # the component's own keys win
             try:
-                load_config(scenario, overrides)
+                load_config(scenario, merged)
             except (ValueError, TypeError) as error:
-                raise ValueError(f"{where}: {error}") from None
+                hint = " (with training_overrides)" if training else ""
+                raise ValueError(f"{where}{hint}: {error}") from None
             name = entry.get("name") or (scenario if not overrides else
                                          f"{scenario}+" + ",".join(f"{k}={v}" for k, v
                                                                    in overrides.items()))
             components.append(MixtureComponent(
-                name=str(name), scenario=str(scenario), overrides=dict(overrides),
+                name=str(name), scenario=str(scenario), overrides=merged,
                 weight=_number(f"{where}.weight", entry.get("weight", 1.0), 1e-6, 1e6),
                 level=level))
     names = [c.name for c in components]
@@ -281,6 +298,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         near_pad_distance_m=_number(f"{path}: dagger.near_pad_distance_m",
                                     dagger.get("near_pad_distance_m", 1.0), 0.0, 100.0),
         input_noise=input_noise,
+        training_overrides=dict(training),
         advance_at_success=_number(f"{path}: curriculum.advance_at_success",
                                    curriculum.get("advance_at_success", 0.8), 0.0, 1.0),
         max_iterations_per_level=_number(

@@ -193,6 +193,43 @@ def test_bad_configs_name_the_problem(tmp_path: Path, text: str, message: str) -
         load_imitation_config(_write(tmp_path, text))
 
 
+def test_training_overrides_go_under_every_component_but_not_the_selection(
+        tmp_path: Path) -> None:
+    from baselines.imitate import Episodes
+
+    text = TINY.format(obs_mode="state").replace(
+        "[home_offset_m, drone_velocity_mps]", "[home_offset_m]").replace(
+        "student:", "training_overrides: {sensors.gps.noise_m: 0.0, rover.speed_mps: 0.25}\n"
+        "student:")
+    config = load_imitation_config(_write(tmp_path, text))
+    plain, fast = config.components
+    assert config.training_overrides == {"sensors.gps.noise_m": 0.0, "rover.speed_mps": 0.25}
+    assert plain.overrides == {"sensors.gps.noise_m": 0.0, "rover.speed_mps": 0.25}
+    # The component's own keys win; its name is from its own overrides.
+    assert fast.overrides == {"sensors.gps.noise_m": 0.0, "rover.speed_mps": 1.0}
+    assert (plain.name, fast.name) == ("seed_straight", "fast")
+    # The flights build their worlds from the merged overrides; the selection flies the
+    # plain scenario.
+    episodes = Episodes(config)
+    trained = episodes.env(plain.scenario, plain.overrides).unwrapped.config
+    selected = episodes.env("seed_straight", {}).unwrapped.config
+    assert trained.sensors.gps.noise_m == 0.0 and trained.rover.speed_mps == 0.25
+    assert selected.sensors.gps.noise_m == 1.2 and selected.rover.speed_mps == 0.5
+    episodes.close()
+
+
+@pytest.mark.parametrize(("block", "message"), [
+    ("training_overrides: [1, 2]\n", "training_overrides must be a mapping of dotted env keys"),
+    ("training_overrides: {sensors.gps.noise_m: -1.0}\n",
+     r"levels\[0\]\[0\] \(with training_overrides\).*sensors.gps.noise_m"),
+])
+def test_bad_training_overrides_name_the_problem(tmp_path: Path, block: str,
+                                                 message: str) -> None:
+    text = TINY.format(obs_mode="sensors").replace("student:", block + "student:")
+    with pytest.raises(ValueError, match=message):
+        load_imitation_config(_write(tmp_path, text))
+
+
 def test_missing_file_and_init_model_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="does not exist"):
         load_imitation_config(tmp_path / "none.yaml")
