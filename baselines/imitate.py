@@ -26,7 +26,12 @@ the teacher's action, so the student learns to recover from its own mistakes:
   the student's own episodes, so practice goes where the student fails;
 * after each fit the student flies ``selection.episodes_per_scenario`` episodes of each
   selection scenario (the standard suite) on selection seeds; the best iteration by mean
-  success (``aborted`` counts in ``low_battery``), then by median touchdown error, is kept.
+  success (``aborted`` counts in ``low_battery``), then by median touchdown error, is kept;
+* with ``selection.final_candidates`` (k), the k best iterations by that score are kept in
+  memory and, after the last iteration, flown again on
+  ``selection.final_episodes_per_scenario`` fresh selection seeds per scenario; the best of
+  them by the same score on those seeds alone (not pooled with the first, which picked
+  them for being lucky too) becomes ``model.zip``.
 
 Every episode is seeded from :data:`IMITATION_SEED_BASE` or :data:`SELECTION_SEED_BASE`,
 never from the protocol's 0-99. A state student (``obs_mode: state``) is trained the same
@@ -160,6 +165,21 @@ class Student:
                                input_noise=dict(c.input_noise))
         self.changed()
         return loss
+
+    def snapshot(self) -> dict[str, Any]:
+        """A copy of the weights and observation statistics (:meth:`restore` puts it back)."""
+        import copy
+
+        return {"policy": copy.deepcopy(self.policy.state_dict()),
+                "obs_rms": copy.deepcopy(self.holder.obs_rms)}
+
+    def restore(self, snapshot: dict[str, Any]) -> None:
+        """Make the student the one :meth:`snapshot` copied."""
+        import copy
+
+        self.policy.load_state_dict(snapshot["policy"])
+        self.holder.obs_rms = copy.deepcopy(snapshot["obs_rms"])
+        self.changed()
 
     def save(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
@@ -306,6 +326,8 @@ def imitate(
     failure: dict[str, float] = {}
     history: list[dict[str, Any]] = []
     best: tuple[float, float] | None = None
+    snapshots: dict[int, dict[str, Any]] = {}  # the final stage's candidates, by iteration
+    final_selection: dict[str, Any] | None = None
     episode_index = 0
     total_steps = 0
     bar = tqdm(total=n_iterations * per_iteration, desc="DAgger episodes", disable=not progress,
@@ -379,11 +401,17 @@ def imitate(
                     or level_iterations >= config.max_iterations_per_level):
                 level, level_iterations, advanced = level + 1, 0, True
             selection = _select(fly_all, config, seed)
-            score = (selection["mean_success"], -selection["median_touchdown_error_m"])
+            score = _score(selection)
             is_best = best is None or score > best
             if is_best:
                 best = score
                 student.save(out)
+            if config.final_candidates:
+                snapshots[iteration] = student.snapshot()
+                # Only the k best so far can be candidates; drop the rest (memory).
+                ranked = _ranked([*history, {"iteration": iteration, "selection": selection}])
+                for dropped in set(snapshots) - set(ranked[:config.final_candidates]):
+                    del snapshots[dropped]
             record = {
                 "iteration": iteration, "level": level - advanced, "advanced": advanced,
                 "samples": int(sum(len(x) for x in labels)), "episodes": per_iteration,
@@ -398,11 +426,18 @@ def imitate(
                 _save_dataset(out / "dataset.npz", data, labels, pad_distances,
                               sample_iterations)
             _write_record(out, config, command, seed, history, total_steps, wall_start,
-                          n_iterations, per_iteration)
+                          n_iterations, per_iteration, final_selection)
             bar.set_postfix(level=level, loss=f"{loss:.3f}",
                             student="-" if student_success is None else f"{student_success:.0%}",
                             select=f"{selection['mean_success']:.0%}")
         student.save(out / "final")
+        if config.final_candidates and history:
+            final_selection = _final_selection(fly_all, config, seed, history, snapshots,
+                                               student, pool)
+            student.restore(snapshots[final_selection["selected_iteration"]])
+            student.save(out)
+            _write_record(out, config, command, seed, history, total_steps, wall_start,
+                          n_iterations, per_iteration, final_selection)
     finally:
         bar.close()
         if pool is not None:
@@ -438,34 +473,74 @@ def load_dataset(path: str | Path) -> tuple[dict[str, np.ndarray], np.ndarray, d
         return observations, archive["labels"], extra
 
 
-def _select(fly_all, config: ImitationConfig, seed: int) -> dict[str, Any]:
+def _score(selection: dict[str, Any]) -> tuple[float, float]:
+    """Higher is better: mean success over the scenarios, then a smaller median error."""
+    return selection["mean_success"], -selection["median_touchdown_error_m"]
+
+
+def _ranked(history: list[dict[str, Any]]) -> list[int]:
+    """Iterations from best to worst by :func:`_score` (the earlier one first on a tie,
+    as the per-iteration selection keeps the first best)."""
+    order = sorted(history, key=lambda h: (_score(h["selection"]), -h["iteration"]),
+                   reverse=True)
+    return [h["iteration"] for h in order]
+
+
+#: The final stage's seeds start this far into a seed's selection block, past the first
+#: stage's (100 per scenario, at most 50 scenarios).
+FINAL_SEED_OFFSET = 5_000
+
+
+def _select(fly_all, config: ImitationConfig, seed: int, final: bool = False
+            ) -> dict[str, Any]:
     """The student alone on every selection scenario, on selection seeds (``fly_all``
-    flies a list of :class:`Flight` s and yields their results in order)."""
-    flights = [Flight(scenario, {}, SELECTION_SEED_BASE + 10_000 * seed + 100 * index + k,
-                      by_teacher=False, label=False)
+    flies a list of :class:`Flight` s and yields their results in order); ``final``: the
+    final stage's episodes, on seeds the per-iteration selection never flies."""
+    episodes = config.final_episodes if final else config.selection_episodes
+    base = SELECTION_SEED_BASE + 10_000 * seed + (FINAL_SEED_OFFSET if final else 0)
+    flights = [Flight(scenario, {}, base + 100 * index + k, by_teacher=False, label=False)
                for index, scenario in enumerate(config.selection_scenarios)
-               for k in range(config.selection_episodes)]
+               for k in range(episodes)]
     results = iter(fly_all(flights))
     per_scenario, errors = {}, []
     for scenario in config.selection_scenarios:
         outcomes = Counter()
-        for _ in range(config.selection_episodes):
+        for _ in range(episodes):
             outcome, error, _, _, _ = next(results)
             outcomes[outcome] += 1
             if error is not None:
                 errors.append(error)
         per_scenario[scenario] = {
-            "success": sum(v for k, v in outcomes.items() if _safe(scenario, k))
-            / config.selection_episodes,
+            "success": sum(v for k, v in outcomes.items() if _safe(scenario, k)) / episodes,
             "outcomes": dict(outcomes)}
     return {"mean_success": float(np.mean([v["success"] for v in per_scenario.values()])),
             "median_touchdown_error_m": float(np.median(errors)) if errors else float("inf"),
             "scenarios": per_scenario}
 
 
+def _final_selection(fly_all, config: ImitationConfig, seed: int,
+                     history: list[dict[str, Any]], snapshots: dict[int, dict[str, Any]],
+                     student: Student, pool: FlightPool | None) -> dict[str, Any]:
+    """Fly the best ``final_candidates`` iterations again on the final stage's seeds;
+    ``{"candidates": [{"iteration", "selection"}, ...], "selected_iteration"}``, the
+    candidates in their first-stage order (the first of equals wins)."""
+    candidates = _ranked(history)[:config.final_candidates]
+    flown = []
+    for iteration in candidates:
+        student.restore(snapshots[iteration])
+        if pool is not None:
+            pool.publish(student)
+        flown.append({"iteration": iteration, "selection": _select(fly_all, config, seed,
+                                                                   final=True)})
+    best = max(flown, key=lambda c: _score(c["selection"]))  # max keeps the first of equals
+    return {"candidates": flown, "episodes_per_scenario": config.final_episodes,
+            "selected_iteration": best["iteration"]}
+
+
 def _write_record(out: Path, config: ImitationConfig, command: str | None, seed: int,
                   history: list[dict[str, Any]], total_steps: int, wall_start: float,
-                  iterations: int, per_iteration: int) -> None:
+                  iterations: int, per_iteration: int,
+                  final_selection: dict[str, Any] | None = None) -> None:
     import stable_baselines3
     import torch
 
@@ -477,8 +552,12 @@ def _write_record(out: Path, config: ImitationConfig, command: str | None, seed:
         "obs_mode": config.obs_mode, "seed": seed, "iterations": iterations,
         "episodes_per_iteration": per_iteration, "labelled_env_steps": total_steps,
         "wall_time_s": wall,
-        "selected_iteration": next((h["iteration"] for h in reversed(history)
-                                    if h["selected"]), None),
+        # The per-iteration selection's pick ("selected" in the history), unless the final
+        # stage re-flew the best few and kept another.
+        "selected_iteration": (final_selection["selected_iteration"] if final_selection
+                               else next((h["iteration"] for h in reversed(history)
+                                          if h["selected"]), None)),
+        "final_selection": final_selection,
         "history": history,
         "versions": {"python": platform.python_version(),
                      "stable_baselines3": stable_baselines3.__version__,

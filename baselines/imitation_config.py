@@ -42,9 +42,18 @@ policy (:mod:`baselines.imitate`). Its sections::
     selection:                     # checkpoint selection, on training seeds
       scenarios: [seed_straight, ...]
       episodes_per_scenario: 2
+      final_candidates: 3          # optional: after the last iteration, re-fly the best 3
+      final_episodes_per_scenario: 6   # on this many fresh selection seeds each, keep the best
 
 Every key is checked; an unknown or malformed one is a ``ValueError`` naming the file and
 the key.
+
+The selection keeps the iteration whose student did best on ``episodes_per_scenario``
+episodes of each scenario. Two episodes each is a noisy measure (one crash moves a scenario
+by 50 points), so the best iteration is often a lucky one; with ``final_candidates`` the
+best few iterations by that measure are flown again after the last iteration, on
+``final_episodes_per_scenario`` fresh selection seeds per scenario, and the best of them
+on those alone is kept.
 
 ``training_overrides`` changes the worlds the training episodes fly in, not the ones the
 student is selected in. Its use is a ``state`` student: it reads the truth, while the
@@ -75,7 +84,8 @@ _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
            "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps",
            "near_pad_weight", "near_pad_distance_m", "input_noise"}
 _CURRICULUM = {"advance_at_success", "max_iterations_per_level", "levels"}
-_SELECTION = {"scenarios", "episodes_per_scenario"}
+_SELECTION = {"scenarios", "episodes_per_scenario", "final_candidates",
+              "final_episodes_per_scenario"}
 _COMPONENT = {"scenario", "overrides", "weight", "name"}
 ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU")
 
@@ -123,6 +133,8 @@ class ImitationConfig:
     components: tuple[MixtureComponent, ...]
     selection_scenarios: tuple[str, ...]
     selection_episodes: int
+    final_candidates: int = 0
+    final_episodes: int = 6
 
     @property
     def levels(self) -> int:
@@ -262,6 +274,9 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
     scenarios = _required(f"{path}: selection", selection, "scenarios")
     if not (isinstance(scenarios, list) and scenarios):
         raise ValueError(f"{path}: selection.scenarios must be a non-empty list")
+    if len(scenarios) > 50:  # each scenario owns 100 seeds of a 5,000-seed block per stage
+        raise ValueError(f"{path}: selection.scenarios lists {len(scenarios)} scenarios; "
+                         "at most 50 (split the selection)")
     for scenario in scenarios:
         try:
             load_config(scenario)
@@ -306,7 +321,14 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
             curriculum.get("max_iterations_per_level", 3), 1, 10_000, integer=True),
         components=tuple(components),
         selection_scenarios=tuple(scenarios),
+        # At most 100: each scenario owns 100 selection seeds (imitate's seed layout).
         selection_episodes=_number(f"{path}: selection.episodes_per_scenario",
-                                   selection.get("episodes_per_scenario", 2), 1, 10_000,
+                                   selection.get("episodes_per_scenario", 2), 1, 100,
                                    integer=True),
+        final_candidates=_number(f"{path}: selection.final_candidates",
+                                 selection.get("final_candidates", 0), 0, 10_000,
+                                 integer=True),
+        final_episodes=_number(f"{path}: selection.final_episodes_per_scenario",
+                               selection.get("final_episodes_per_scenario", 6), 1, 100,
+                               integer=True),
     )

@@ -437,3 +437,95 @@ def test_the_student_dagger_flies_is_the_one_evaluation_loads(tmp_path: Path) ->
             np.testing.assert_array_equal(action, expected)
             raw, *_ = env.step(action)
     env.close()
+
+
+def test_a_snapshot_restores_the_student_exactly(tmp_path: Path) -> None:
+    config = load_imitation_config(_write(tmp_path, TINY.format(obs_mode="sensors")))
+    student = Student(config, seed=0)
+    rng = np.random.default_rng(0)
+    n = 256
+    obs = {key: rng.normal(size=(n, *space.shape)).astype(np.float32)
+           for key, space in student.model.observation_space.spaces.items()}
+    probe = {k: v[0] for k, v in obs.items()}
+    student.update_statistics(obs)
+    student.fit(obs, rng.normal(size=(n, 4)).astype(np.float32), rng)
+    before = student.act(probe)
+    saved = student.snapshot()
+    student.update_statistics({k: 3.0 + v for k, v in obs.items()})  # both change
+    student.fit(obs, rng.normal(size=(n, 4)).astype(np.float32), rng)
+    assert not np.array_equal(student.act(probe), before)
+    student.restore(saved)
+    np.testing.assert_array_equal(student.act(probe), before)
+    student.close()
+
+
+FINAL_STAGE = TINY.format(obs_mode="sensors").replace(
+    "dagger:\n  iterations: 2", "dagger:\n  iterations: 3").replace(
+    "  episodes_per_scenario: 1\n",
+    "  episodes_per_scenario: 1\n  final_candidates: 2\n  final_episodes_per_scenario: 2\n")
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_final_stage_reflies_the_best_iterations_and_keeps_its_pick(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, workers: int) -> None:
+    """Scripted selection scores: the first stage ranks iterations 2, 0, 1 (so it would keep
+    2, the last); the final stage re-flies 2 then 0 on its own seeds and finds 0 better, so
+    ``model.zip`` must be iteration 0's student, not the last one's."""
+    import torch
+    from stable_baselines3 import PPO
+
+    import baselines.imitate as imitate_module
+
+    real_select = imitate_module._select
+    first_stage = iter([0.5, 0.2, 0.9])      # iterations 0, 1, 2
+    final_stage = iter([0.4, 0.6])           # candidates 2, then 0
+    seeds: dict[bool, list[int]] = {False: [], True: []}
+
+    def scripted(fly_all, config, seed, final=False):
+        def recording(flights):
+            seeds[final].extend(f.seed for f in flights)
+            return fly_all(flights)
+
+        result = real_select(recording, config, seed, final=final)
+        result["mean_success"] = next(final_stage if final else first_stage)
+        return result
+
+    weights: dict[int, dict] = {}
+    real_snapshot = Student.snapshot
+
+    def recording_snapshot(self):
+        snapshot = real_snapshot(self)
+        weights[len(weights)] = {k: v.clone() for k, v in snapshot["policy"].items()}
+        return snapshot
+
+    monkeypatch.setattr(imitate_module, "_select", scripted)
+    monkeypatch.setattr(Student, "snapshot", recording_snapshot)
+    out = tmp_path / "out"
+    imitate(_write(tmp_path, FINAL_STAGE), out, progress=False, workers=workers)
+    record = json.loads((out / "imitate.json").read_text())
+    final = record["final_selection"]
+    assert [c["iteration"] for c in final["candidates"]] == [2, 0]
+    assert final["selected_iteration"] == record["selected_iteration"] == 0
+    assert [h["selected"] for h in record["history"]] == [True, False, True]
+    assert all(len(c["selection"]["scenarios"]["seed_straight"]["outcomes"]) >= 1
+               for c in final["candidates"])
+    # The final stage flies 2 episodes per candidate, on seeds the first never flies.
+    assert len(seeds[True]) == 4 and len(set(seeds[True])) == 2
+    assert not set(seeds[True]) & set(seeds[False])
+    saved = PPO.load(out / "model.zip", device="cpu").policy.state_dict()
+    last = PPO.load(out / "final" / "model.zip", device="cpu").policy.state_dict()
+    assert all(torch.equal(saved[k], weights[0][k]) for k in saved)
+    assert not all(torch.equal(saved[k], last[k]) for k in saved)
+
+
+@pytest.mark.parametrize("selection, message", [
+    ("  episodes_per_scenario: 1\n  final_candidates: -1\n", "final_candidates"),
+    ("  episodes_per_scenario: 1\n  final_candidates: 2\n  final_episodes_per_scenario: 101\n",
+     "final_episodes_per_scenario"),
+    ("  episodes_per_scenario: 200\n", "episodes_per_scenario"),
+])
+def test_bad_final_stage_settings_name_the_key(tmp_path: Path, selection: str,
+                                               message: str) -> None:
+    text = TINY.format(obs_mode="sensors").replace("  episodes_per_scenario: 1\n", selection)
+    with pytest.raises(ValueError, match=message):
+        load_imitation_config(_write(tmp_path, text))
