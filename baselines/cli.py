@@ -211,7 +211,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p_eval.add_argument("--policy", default="reference",
                         help="reference (the MPC pipeline, default), "
                         "reference:constant_velocity (the seed's constant-velocity pad "
-                        "model), random, ppo:PATH (an SB3 model) or "
+                        "model), reference:fast_descent (faster high up), random, "
+                        "ppo:PATH (an SB3 model) or "
                         "rllib:PATH (a run or checkpoint of train --backend rllib). "
                         f"Warning: {PPO_TRUST_NOTE}; an RLlib checkpoint holds pickles too")
     where = p_eval.add_mutually_exclusive_group()

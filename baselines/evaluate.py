@@ -39,7 +39,8 @@ from tqdm import tqdm
 import uav_land_env  # noqa: F401  (registers the env id)
 from baselines.arguments import check_file_stem
 
-POLICY_CHOICES = "reference | reference:constant_velocity | random | ppo:PATH | rllib:PATH"
+POLICY_CHOICES = ("reference | reference:constant_velocity | reference:fast_descent | random | "
+                  "ppo:PATH | rllib:PATH")
 SAFE_OUTCOMES = ("landed", "aborted")
 #: Scenarios whose right end is an abort (the battery cannot last the mission): tables show
 #: their safe-end rate (landed or aborted), marked ``safe``, where others show landings.
@@ -90,8 +91,10 @@ class RandomPolicy:
 def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     """Build a policy from its command-line name: ``reference`` (the MPC pipeline with its
     pad-motion model; ``reference:pad_motion`` is the same policy), ``reference:constant_velocity``
-    (the seed's constant-velocity pad model), ``random``, ``ppo:PATH`` (an SB3
-    model) or ``rllib:PATH`` (a checkpoint of ``uav-land train --backend rllib``)."""
+    (the seed's constant-velocity pad model), ``reference:fast_descent`` (the same policy
+    descending faster high up: a teacher for agents that land sooner), ``random``,
+    ``ppo:PATH`` (an SB3 model) or ``rllib:PATH`` (a checkpoint of
+    ``uav-land train --backend rllib``)."""
     if not isinstance(spec, str):
         raise TypeError(f"policy must be a string ({POLICY_CHOICES}), got {spec!r}")
     if spec in ("reference", "reference:pad_motion"):
@@ -103,6 +106,11 @@ def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
         from controllers.reference_policy import ReferencePolicyConfig
 
         return ReferencePolicy.for_env(env, ReferencePolicyConfig.constant_velocity_model())
+    if spec == "reference:fast_descent":
+        from controllers import ReferencePolicy
+        from controllers.reference_policy import ReferencePolicyConfig
+
+        return ReferencePolicy.for_env(env, ReferencePolicyConfig.fast_descent_model())
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec.startswith("ppo:"):

@@ -6,8 +6,9 @@ policy (:mod:`baselines.imitate`). Its sections::
     obs_mode: sensors              # the student's raw observation mode (it sees the
                                    # frame-invariant learner observation built from it)
     tag_source: geometric
-    teacher: reference             # reference, or reference:constant_velocity (the seed's
-                                   # pad model, which the first students learned from)
+    teacher: reference             # reference, reference:constant_velocity (the seed's
+                                   # pad model, which the first students learned from) or
+                                   # reference:fast_descent (lands sooner, less precisely)
     training_overrides:            # env overrides under every mixture component's own
       sensors.gps.noise_m: 0.0     # (the selection scenarios do not get them)
     student:                       # the SB3 PPO network the student is (so that
@@ -75,7 +76,7 @@ from uav_land_env import load_config
 from uav_land_env.wrappers import LEARNER_EXTRAS, LEARNER_LAYOUTS, learner_layout
 
 #: Teachers a recipe may name: the reference policy's command-line names.
-TEACHERS = ("reference", "reference:constant_velocity")
+TEACHERS = ("reference", "reference:constant_velocity", "reference:fast_descent")
 
 _SECTIONS = {"obs_mode", "tag_source", "teacher", "student", "dagger", "curriculum", "selection",
              "description", "training_overrides"}

@@ -304,8 +304,9 @@ def record_video(
         height_px: frame height; each panel is scaled to it (480: a 1280x480 frame).
         end_hold_s: how long the last frame, with the outcome, is held.
         policy: ``reference`` (default; the overlay shows its phase and estimates),
-            ``reference:constant_velocity``, ``random`` or ``ppo:PATH`` of an agent that reads the
-            ``sensors`` observation (the video's camera env carries it).
+            ``reference:constant_velocity``, ``reference:fast_descent``, ``random`` or
+            ``ppo:PATH`` of an agent that reads the ``sensors`` observation (the video's
+            camera env carries it).
 
     Returns:
         ``out_path``. Frames: one per ``1 / fps`` s of the episode, the final observation,
@@ -334,7 +335,8 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height", type=int, default=480,
                         help="frame height in pixels (default: 480)")
     parser.add_argument("--policy", default="reference",
-                        help="reference (default), reference:constant_velocity, random, or "
+                        help="reference (default), reference:constant_velocity, "
+                        "reference:fast_descent, random, or "
                         f"ppo:PATH of an agent on sensors observations. Warning: {PPO_TRUST_NOTE}")
     parser.add_argument("--no-progress", action="store_true",
                         help="no progress bar")

@@ -228,6 +228,19 @@ class ReferencePolicyConfig:
                    guidance=GuidanceConfig(gate_approach_gain_per_s=0.0))
         return replace(base, **changes)
 
+    @classmethod
+    def fast_descent_model(cls, **changes: Any) -> ReferencePolicyConfig:
+        """The default policy descending faster high up: ``descent_rate_mps`` plus 0.3 m/s
+        per metre above the touchdown gate (``guidance.descent_rate_per_m``, capped at
+        ``max_descent_rate_mps``), so about 1 m/s from 4 m and the default 0.3 m/s near the
+        gate, where the gate approach slows it anyway. A teacher for learned agents that
+        should land sooner than the reference: it cuts the descent, two thirds of a
+        ``seed_straight`` landing, by about half, at the price of touchdown accuracy (the
+        offset has less time to settle before the gate)."""
+        base = cls()
+        base = replace(base, guidance=replace(base.guidance, descent_rate_per_m=0.3))
+        return replace(base, **changes)
+
     def __post_init__(self) -> None:
         for name in ("predict_pad_turn", "touchdown_velocity_gate", "tilt_aware_gear"):
             if not isinstance(getattr(self, name), bool):

@@ -44,6 +44,7 @@ def test_reference_policy_names():
     import gymnasium as gym
 
     from baselines.evaluate import make_policy
+    from controllers.reference_policy import ReferencePolicyConfig
 
     env = gym.make("MovingPadLanding-v0", scenario="seed_straight")
     try:
@@ -55,6 +56,8 @@ def test_reference_policy_names():
         seed = make_policy("reference:constant_velocity", env).config
         assert not (seed.predict_pad_turn or seed.touchdown_velocity_gate or seed.tilt_aware_gear)
         assert seed.mpc.velocity_lag_s == 0.0
+        fast = make_policy("reference:fast_descent", env).config
+        assert fast == ReferencePolicyConfig.fast_descent_model() != default
         with pytest.raises(ValueError, match="reference:constant_velocity"):
             make_policy("reference:fast", env)
     finally:

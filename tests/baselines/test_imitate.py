@@ -291,6 +291,14 @@ def test_the_teacher_is_the_recipes(tmp_path: Path) -> None:
     assert not episodes.teacher.config.predict_pad_turn  # the seed's pad model
     for env in episodes._envs.values():
         env.close()
+    fast = Episodes(load_imitation_config(_write(tmp_path, TINY.format(obs_mode="sensors")
+                                                 .replace("obs_mode: sensors", "obs_mode: "
+                                                          "sensors\nteacher: "
+                                                          "reference:fast_descent"))))
+    fast.env("seed_straight", {})
+    assert fast.teacher.config.guidance.descent_rate_per_m > 0.0
+    for env in fast._envs.values():
+        env.close()
 
 
 def test_a_student_with_optional_features_is_trained_and_evaluated_with_them(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -378,6 +379,21 @@ def test_the_lag_model_is_left_out_on_a_straight_drive(env: gym.Env) -> None:
     # Gate at 0: one MPC, the lag model everywhere.
     assert ReferencePilot(pilot.calibration, ReferencePolicyConfig.with_pad_motion_model(
         lag_model_min_turn_rate_radps=0.0)).straight_mpc is None
+
+
+def test_the_fast_descent_model_lands_sooner_and_changes_only_the_descent(
+        env: gym.Env) -> None:
+    fast = ReferencePolicyConfig.fast_descent_model()
+    assert fast.guidance.descent_rate_per_m == 0.3
+    assert replace(fast, guidance=replace(fast.guidance, descent_rate_per_m=0.0)) \
+        == ReferencePolicyConfig()
+    times = {}
+    for name, config in (("default", ReferencePolicyConfig()), ("fast", fast)):
+        steps, info, _ = run_episode(env, ReferencePolicy.for_env(env, config), 0, 1000)
+        assert info["outcome"] == "landed", name
+        times[name] = info["time_s"]
+    # seed_straight seed 0: 17.8 s against about 12.5 s (the descent is two thirds of it).
+    assert times["fast"] < 0.8 * times["default"]
 
 
 def test_the_constant_velocity_model_gives_the_mpc_a_straight_line(env: gym.Env) -> None:
