@@ -45,6 +45,13 @@ def _write(tmp_path: Path, text: str, name: str = "imitate.yaml") -> Path:
     return path
 
 
+def _random_observations(student: Student, rng: np.random.Generator, n: int
+                         ) -> dict[str, np.ndarray]:
+    """``n`` standard-normal learner observations in the student's observation space."""
+    return {key: rng.normal(size=(n, *space.shape)).astype(np.float32)
+            for key, space in student.model.observation_space.spaces.items()}
+
+
 def test_tiny_run_writes_a_student_and_its_history(tmp_path: Path) -> None:
     config = _write(tmp_path, TINY.format(obs_mode="sensors"))
     out = tmp_path / "out"
@@ -71,8 +78,7 @@ def test_the_fit_learns_a_label_the_observation_determines(tmp_path: Path) -> No
     student = Student(config, seed=0)
     rng = np.random.default_rng(0)
     n = 2048
-    obs = {key: rng.normal(size=(n, *space.shape)).astype(np.float32)
-           for key, space in student.model.observation_space.spaces.items()}
+    obs = _random_observations(student, rng, n)
     labels = np.stack([0.5 * obs["pad_offset_m"][:, 0], -0.3 * obs["pad_offset_m"][:, 1],
                        0.2 * obs["home_offset_m"][:, 2], np.zeros(n)], axis=1)
     student.update_statistics(obs)
@@ -427,8 +433,7 @@ def test_the_student_dagger_flies_is_the_one_evaluation_loads(tmp_path: Path) ->
     for round_index in range(2):
         if round_index:  # change the weights and the statistics
             n = 256
-            obs = {key: rng.normal(size=(n, *space.shape)).astype(np.float32)
-                   for key, space in student.model.observation_space.spaces.items()}
+            obs = _random_observations(student, rng, n)
             student.update_statistics(obs)
             student.fit(obs, rng.normal(size=(n, 4)).astype(np.float32), rng)
         folder = tmp_path / f"saved{round_index}"
@@ -452,8 +457,7 @@ def test_a_snapshot_restores_the_student_exactly(tmp_path: Path) -> None:
     student = Student(config, seed=0)
     rng = np.random.default_rng(0)
     n = 256
-    obs = {key: rng.normal(size=(n, *space.shape)).astype(np.float32)
-           for key, space in student.model.observation_space.spaces.items()}
+    obs = _random_observations(student, rng, n)
     probe = {k: v[0] for k, v in obs.items()}
     student.update_statistics(obs)
     student.fit(obs, rng.normal(size=(n, 4)).astype(np.float32), rng)
