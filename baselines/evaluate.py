@@ -88,6 +88,13 @@ class RandomPolicy:
         return self.action_space.sample(), None
 
 
+#: The reference policy's command-line names and the ``ReferencePolicyConfig`` constructor
+#: each one builds (None: the default configuration).
+_REFERENCE_MODELS = {"reference": None, "reference:pad_motion": None,
+                     "reference:constant_velocity": "constant_velocity_model",
+                     "reference:fast_descent": "fast_descent_model"}
+
+
 def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     """Build a policy from its command-line name: ``reference`` (the MPC pipeline with its
     pad-motion model; ``reference:pad_motion`` is the same policy), ``reference:constant_velocity``
@@ -97,20 +104,13 @@ def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     ``uav-land train --backend rllib``)."""
     if not isinstance(spec, str):
         raise TypeError(f"policy must be a string ({POLICY_CHOICES}), got {spec!r}")
-    if spec in ("reference", "reference:pad_motion"):
-        from controllers import ReferencePolicy
-
-        return ReferencePolicy.for_env(env)
-    if spec == "reference:constant_velocity":
+    if spec in _REFERENCE_MODELS:
         from controllers import ReferencePolicy
         from controllers.reference_policy import ReferencePolicyConfig
 
-        return ReferencePolicy.for_env(env, ReferencePolicyConfig.constant_velocity_model())
-    if spec == "reference:fast_descent":
-        from controllers import ReferencePolicy
-        from controllers.reference_policy import ReferencePolicyConfig
-
-        return ReferencePolicy.for_env(env, ReferencePolicyConfig.fast_descent_model())
+        model = _REFERENCE_MODELS[spec]
+        return ReferencePolicy.for_env(
+            env, None if model is None else getattr(ReferencePolicyConfig, model)())
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec.startswith("ppo:"):

@@ -431,7 +431,7 @@ def imitate(
                             student="-" if student_success is None else f"{student_success:.0%}",
                             select=f"{selection['mean_success']:.0%}")
         student.save(out / "final")
-        if config.final_candidates and history:
+        if config.final_candidates and history:  # none with iterations < 1 (API callers)
             final_selection = _final_selection(fly_all, config, seed, history, snapshots,
                                                student, pool)
             student.restore(snapshots[final_selection["selected_iteration"]])
