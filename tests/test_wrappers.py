@@ -17,6 +17,7 @@ from uav_land_env.wrappers import (
     LearnerFeatures,
     LearnerObservation,
     battery_reserve,
+    gear_near,
     home_near,
     learner_extras_of,
     learner_obs_mode_of,
@@ -80,7 +81,8 @@ def test_turning_and_moving_the_whole_scene_leaves_the_learner_observation_uncha
     commands: list[np.ndarray] = []
     stream, dt = _stream(obs_mode, commands=commands)
     assert sum(o.get("tag_visible", [1.0])[0] for o in stream) > 50  # the memory is exercised
-    extras = ["battery_reserve", "last_command", "command_average", "home_near", "pad_near"]
+    extras = ["battery_reserve", "last_command", "command_average", "home_near", "pad_near",
+              "gear_near"]
     here = LearnerFeatures(obs_mode, dt, extras=extras)
     there = LearnerFeatures(obs_mode, dt, home_xy_m=tuple(SHIFT_M), extras=extras)
     largest_raw_change = 0.0
@@ -324,6 +326,45 @@ def test_pad_near_resolves_the_touchdown_gate_and_contact(obs_mode, offset_key):
     assert max(near) == pytest.approx(1.0, abs=1e-6)  # far from the pad: clipped
     # The flight ends landed: the feet on the pad, resolved to the centimetre.
     assert obs["pad_near"][2] == pytest.approx(-contact_m / PAD_NEAR_SCALE_M, abs=0.02)
+
+
+def test_gear_near_is_the_lowest_foot_height_in_closed_form():
+    from uav_land_env.sim.airframe import AirframeConfig
+    from uav_land_env.wrappers import GEAR_NEAR_SCALE_M
+
+    leg_m, (a_m, b_m) = AirframeConfig().leg_length_m, AirframeConfig().leg_offset_m
+    level = (0.0, 0.0, 0.0, 1.0)
+    # Level: the feet are leg_m below the body; 0.1 m above the pad is the touchdown gate.
+    assert gear_near(-(leg_m + 0.1), level) == pytest.approx([0.1 / GEAR_NEAR_SCALE_M, 0.0])
+    assert gear_near(-leg_m, level) == pytest.approx([0.0, 0.0])
+    assert gear_near(-5.0, level)[0] == 1.0 and gear_near(0.5, level)[0] == -1.0  # clipped
+    # Pitched by 30 deg (nose down, as at 10 m/s): the rear feet hang lower, by
+    # leg (cos - 1) + a sin, so the same body height is closer to contact.
+    tilt = math.radians(30.0)
+    pitched = Rotation.from_euler("y", tilt).as_quat()
+    drop = leg_m * math.cos(tilt) + a_m * math.sin(tilt)
+    foot, tilt_rad = gear_near(-(leg_m + 0.05), pitched)
+    assert foot == pytest.approx((leg_m + 0.05 - drop) / GEAR_NEAR_SCALE_M)
+    assert tilt_rad == pytest.approx(tilt)
+    assert foot < 0.05 / GEAR_NEAR_SCALE_M - 0.1  # more than 2 cm closer than level
+    # Rolled as well: the lowest foot adds b |sin roll| (a yaw changes nothing).
+    rolled = Rotation.from_euler("ZYX", [0.7, 0.0, 0.2]).as_quat()
+    expected = leg_m * math.cos(0.2) + b_m * math.sin(0.2)
+    assert gear_near(-0.3, rolled)[0] == pytest.approx((0.3 - expected) / GEAR_NEAR_SCALE_M)
+
+
+@pytest.mark.parametrize("obs_mode", ["sensors", "state"])
+def test_gear_near_reaches_the_contact_on_a_landing(obs_mode):
+    stream, dt = _stream(obs_mode)  # the reference's flight down to its landing
+    features = LearnerFeatures(obs_mode, dt, extras=["gear_near"])
+    first = features(stream[0])
+    if obs_mode == "sensors":  # no tag fix yet: "far above", not "on the pad"
+        assert first["gear_near"][0] == 1.0
+    for raw in stream[1:]:
+        obs = features(raw)
+    # The flight ends landed: a foot on the pad, to the centimetre.
+    assert abs(obs["gear_near"][0]) < 0.05
+    assert 0.0 <= obs["gear_near"][1] < 0.1
 
 
 def test_optional_features_extend_the_layout_and_are_named_by_the_space():

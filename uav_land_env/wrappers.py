@@ -60,6 +60,10 @@ pad_near                         3      the pad offset (``tag_memory_offset_m``;
                                         for ``state``) in units of ``PAD_NEAR_SCALE_M``, its
                                         length clipped to 1 (0 before the first tag fix, as
                                         the memory is; ``tag_age_s`` tells the two apart)
+gear_near                        2      the lowest foot's height above the pad (from that
+                                        offset and the attitude, :func:`gear_near`) in units
+                                        of ``GEAR_NEAR_SCALE_M``, clipped to [-1, 1] (1 before
+                                        the first tag fix), and the tilt (rad)
 ===============================  =====  ======================================================
 
 ``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
@@ -81,6 +85,14 @@ its gate 0.1 m above the feet's contact height, commits, and presses once the fe
 on the pad, three states that the normalised pad offset, spread over the metres of a
 descent, puts a few hundredths of a standard deviation apart. Scaled by
 ``PAD_NEAR_SCALE_M``, the gate and the contact are a fifth of a unit apart.
+
+``gear_near`` resolves the contact itself, where a leaning drone's lowest foot reaches
+the pad before a level drone's would: at a 30 deg lean (the 10 m/s chase) the lowest foot
+hangs about 4 cm below a level drone's, as far as the touchdown gate is above the pad's
+contact margin. The reference policy presses, levels or holds by that foot's height and
+the tilt; ``pad_near`` carries them only through a nonlinear function of the offset and
+the attitude. The geometry is the nominal airframe's landing gear (public calibration,
+which domain randomisation does not change).
 
 ``last_command`` and ``command_average`` are the policy's own memory: what it has been
 commanding. A teacher with internal state (the reference policy's mission phase: chasing,
@@ -124,6 +136,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from uav_land_env.sim.airframe import AirframeConfig
+
 LEARNER_OBS_MODES = ("sensors", "state")
 AGE_CLIP_S = 10.0  # ages are clipped here: "10 s or more" is as stale as "never"
 GPS_WINDOW_S = 3.0  # rover GPS fixes fitted by a line (1.2 m fixes at 10 Hz: ~0.25 m/s slope)
@@ -143,6 +157,10 @@ HOME_NEAR_SCALE_M = 1.0
 #: Metres per unit of ``pad_near``: the body's height over the pad at the touchdown gate
 #: (0.3 m) sits inside it, so that the gate, the commit and the contact are resolved.
 PAD_NEAR_SCALE_M = 0.5
+#: Metres per unit of ``gear_near``'s foot height: the touchdown gate (0.1 m above the
+#: contact) sits at half a unit and the press margin (3 cm) at 0.15.
+GEAR_NEAR_SCALE_M = 0.2
+_NOMINAL_AIRFRAME = AirframeConfig()
 
 _COMMON = {
     "home_offset_m": 3,
@@ -187,7 +205,8 @@ LEARNER_LAYOUTS: dict[str, dict[str, int]] = {
 
 #: Optional features of either mode (module docstring), appended after the layout's.
 LEARNER_EXTRAS: dict[str, int] = {"battery_reserve": 1, "last_command": 4,
-                                  "command_average": 4, "home_near": 2, "pad_near": 3}
+                                  "command_average": 4, "home_near": 2, "pad_near": 3,
+                                  "gear_near": 2}
 #: The extras computed from the commands sent (they need ``record_command``).
 COMMAND_EXTRAS = ("last_command", "command_average")
 
@@ -260,6 +279,33 @@ def pad_near(pad_offset_m: Sequence[float]) -> list[float]:
     return _near(pad_offset_m, PAD_NEAR_SCALE_M)
 
 
+def gear_near(pad_height_offset_m: float, quaternion_xyzw: Sequence[float],
+              leg_length_m: float = _NOMINAL_AIRFRAME.leg_length_m,
+              leg_offset_m: Sequence[float] = _NOMINAL_AIRFRAME.leg_offset_m) -> list[float]:
+    """The ``gear_near`` feature: ``[foot height / GEAR_NEAR_SCALE_M clipped to [-1, 1],
+    tilt_rad]`` for the pad's vertical offset from the body centre (negative: the pad is
+    below) and the attitude (FLU -> ENU quaternion).
+
+    The feet sit at ``(+-a, +-b, -L)`` in the body frame; the lowest is
+    ``L r_zz + a |r_zx| + b |r_zy|`` below the body centre (``r_z*``: the world-z row of the
+    body rotation), so its height above the pad is ``-offset_z`` less that: 0 when a foot
+    touches, ``-offset_z - L`` for a level drone."""
+    x, y, z, w = (float(v) for v in quaternion_xyzw)
+    r_zx, r_zy = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
+    r_zz = 1.0 - 2.0 * (x * x + y * y)
+    a, b = (float(v) for v in leg_offset_m)
+    foot_m = -float(pad_height_offset_m) - (leg_length_m * r_zz + a * abs(r_zx) + b * abs(r_zy))
+    units = min(1.0, max(-1.0, foot_m / GEAR_NEAR_SCALE_M))
+    return [units, math.acos(max(-1.0, min(1.0, r_zz)))]
+
+
+def _gear_near_feature(obs: Mapping[str, Any], values: list[float], f: Any) -> list[float]:
+    q = obs["drone_quaternion_xyzw"]
+    if f.obs_mode == "sensors" and f._memory_xyz is None:  # no tag fix yet: "far above"
+        return [1.0, gear_near(-1.0e3, q)[1]]
+    return gear_near(values[f._slices[_PAD_OFFSET_KEY[f.obs_mode]]][2], q)
+
+
 #: Where ``pad_near`` reads the pad offset: the dead-reckoned tag memory (it holds the
 #: last fix while the tag is out of view, as it is at contact), or the privileged offset.
 _PAD_OFFSET_KEY = {"sensors": "tag_memory_offset_m", "state": "pad_offset_m"}
@@ -274,6 +320,7 @@ _EXTRA_FEATURES: dict[str, Any] = {
     "home_near": lambda obs, values, f: home_near(*values[f._slices["home_offset_m"]][:2]),
     "pad_near": lambda obs, values, f: pad_near(
         values[f._slices[_PAD_OFFSET_KEY[f.obs_mode]]]),
+    "gear_near": _gear_near_feature,
 }
 
 
