@@ -29,7 +29,8 @@ the teacher's action, so the student learns to recover from its own mistakes:
   success (``aborted`` counts in ``low_battery``), then by median touchdown error, is kept;
 * with ``selection.final_candidates`` (k), the k best iterations by that score are kept in
   memory and, after the last iteration, flown again on
-  ``selection.final_episodes_per_scenario`` fresh selection seeds per scenario; the best of
+  ``selection.final_episodes_per_scenario`` fresh selection seeds per scenario (or
+  ``final_episodes_by_scenario``'s count for the scenarios it names); the best of
   them by the same score on those seeds alone (not pooled with the first, which picked
   them for being lucky too) becomes ``model.zip``.
 
@@ -495,23 +496,27 @@ def _select(fly_all, config: ImitationConfig, seed: int, final: bool = False
             ) -> dict[str, Any]:
     """The student alone on every selection scenario, on selection seeds (``fly_all``
     flies a list of :class:`Flight` s and yields their results in order); ``final``: the
-    final stage's episodes, on seeds the per-iteration selection never flies."""
-    episodes = config.final_episodes if final else config.selection_episodes
+    final stage's episodes (``final_episodes_of`` each scenario), on seeds the
+    per-iteration selection never flies."""
+    episodes = {scenario: (config.final_episodes_of(scenario) if final
+                           else config.selection_episodes)
+                for scenario in config.selection_scenarios}
     base = SELECTION_SEED_BASE + 10_000 * seed + (FINAL_SEED_OFFSET if final else 0)
     flights = [Flight(scenario, {}, base + 100 * index + k, by_teacher=False, label=False)
                for index, scenario in enumerate(config.selection_scenarios)
-               for k in range(episodes)]
+               for k in range(episodes[scenario])]
     results = iter(fly_all(flights))
     per_scenario, errors = {}, []
     for scenario in config.selection_scenarios:
         outcomes = Counter()
-        for _ in range(episodes):
+        for _ in range(episodes[scenario]):
             outcome, error, _, _, _ = next(results)
             outcomes[outcome] += 1
             if error is not None:
                 errors.append(error)
         per_scenario[scenario] = {
-            "success": sum(v for k, v in outcomes.items() if _safe(scenario, k)) / episodes,
+            "success": (sum(v for k, v in outcomes.items() if _safe(scenario, k))
+                        / episodes[scenario]),
             "outcomes": dict(outcomes)}
     return {"mean_success": float(np.mean([v["success"] for v in per_scenario.values()])),
             "median_touchdown_error_m": float(np.median(errors)) if errors else float("inf"),
@@ -533,7 +538,9 @@ def _final_selection(fly_all, config: ImitationConfig, seed: int,
         flown.append({"iteration": iteration, "selection": _select(fly_all, config, seed,
                                                                    final=True)})
     best = max(flown, key=lambda c: _score(c["selection"]))  # max keeps the first of equals
-    return {"candidates": flown, "episodes_per_scenario": config.final_episodes,
+    return {"candidates": flown,
+            "episodes_per_scenario": {scenario: config.final_episodes_of(scenario)
+                                      for scenario in config.selection_scenarios},
             "selected_iteration": best["iteration"]}
 
 

@@ -45,6 +45,7 @@ policy (:mod:`baselines.imitate`). Its sections::
       episodes_per_scenario: 2
       final_candidates: 3          # optional: after the last iteration, re-fly the best 3
       final_episodes_per_scenario: 6   # on this many fresh selection seeds each, keep the best
+      final_episodes_by_scenario: {straight_10: 20}   # optional: more where students differ
 
 Every key is checked; an unknown or malformed one is a ``ValueError`` naming the file and
 the key.
@@ -54,7 +55,9 @@ episodes of each scenario. Two episodes each is a noisy measure (one crash moves
 by 50 points), so the best iteration is often a lucky one; with ``final_candidates`` the
 best few iterations by that measure are flown again after the last iteration, on
 ``final_episodes_per_scenario`` fresh selection seeds per scenario, and the best of them
-on those alone is kept.
+on those alone is kept. ``final_episodes_by_scenario`` gives chosen scenarios more (or
+fewer) final episodes than the rest: iterations differ by failures of one in ten or twenty
+in a few hard scenarios, which six episodes seldom see.
 
 ``training_overrides`` changes the worlds the training episodes fly in, not the ones the
 student is selected in. Its use is a ``state`` student: it reads the truth, while the
@@ -86,7 +89,7 @@ _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
            "near_pad_weight", "near_pad_distance_m", "input_noise"}
 _CURRICULUM = {"advance_at_success", "max_iterations_per_level", "levels"}
 _SELECTION = {"scenarios", "episodes_per_scenario", "final_candidates",
-              "final_episodes_per_scenario"}
+              "final_episodes_per_scenario", "final_episodes_by_scenario"}
 _COMPONENT = {"scenario", "overrides", "weight", "name"}
 ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU")
 
@@ -136,6 +139,11 @@ class ImitationConfig:
     selection_episodes: int
     final_candidates: int = 0
     final_episodes: int = 6
+    final_episodes_by_scenario: tuple[tuple[str, int], ...] = ()
+
+    def final_episodes_of(self, scenario: str) -> int:
+        """The final stage's episodes of one selection scenario."""
+        return dict(self.final_episodes_by_scenario).get(scenario, self.final_episodes)
 
     @property
     def levels(self) -> int:
@@ -283,6 +291,11 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
             load_config(scenario)
         except (ValueError, TypeError) as error:
             raise ValueError(f"{path}: selection.scenarios: {error}") from None
+    by_scenario = _mapping(f"{path}: selection.final_episodes_by_scenario",
+                           selection.get("final_episodes_by_scenario", {}), set(scenarios))
+    final_by_scenario = tuple(
+        (name, _number(f"{path}: selection.final_episodes_by_scenario.{name}", count, 1, 100,
+                       integer=True)) for name, count in by_scenario.items())
     return ImitationConfig(
         path=str(path), obs_mode=obs_mode, tag_source=tag_source, teacher=teacher,
         net_arch=tuple(net_arch), activation_fn=activation,
@@ -332,4 +345,5 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
         final_episodes=_number(f"{path}: selection.final_episodes_per_scenario",
                                selection.get("final_episodes_per_scenario", 6), 1, 100,
                                integer=True),
+        final_episodes_by_scenario=final_by_scenario,
     )

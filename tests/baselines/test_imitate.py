@@ -541,3 +541,48 @@ def test_bad_final_stage_settings_name_the_key(tmp_path: Path, selection: str,
     text = TINY.format(obs_mode="sensors").replace("  episodes_per_scenario: 1\n", selection)
     with pytest.raises(ValueError, match=message):
         load_imitation_config(_write(tmp_path, text))
+
+
+def test_final_episodes_by_scenario_sets_each_scenarios_final_stage(tmp_path: Path) -> None:
+    """Chosen scenarios get their own number of final episodes, on their own seed block;
+    the per-iteration selection keeps its one count."""
+    from baselines.imitate import _select
+
+    text = TINY.format(obs_mode="sensors").replace(
+        "  scenarios: [seed_straight]\n  episodes_per_scenario: 1\n",
+        "  scenarios: [seed_straight, straight_10]\n  episodes_per_scenario: 1\n"
+        "  final_candidates: 2\n  final_episodes_per_scenario: 2\n"
+        "  final_episodes_by_scenario: {straight_10: 5}\n")
+    config = load_imitation_config(_write(tmp_path, text))
+    assert [config.final_episodes_of(s) for s in config.selection_scenarios] == [2, 5]
+    flown: list = []
+
+    def fly_all(flights):
+        flown.extend(flights)
+        # straight_10 crashes its last of 5 episodes; everything else lands at 1 cm.
+        return [("crashed" if f.scenario == "straight_10" and i == len(flights) - 1
+                 else "landed", 0.01, None, None, None) for i, f in enumerate(flights)]
+
+    result = _select(fly_all, config, seed=0, final=True)
+    assert [f.scenario for f in flown] == ["seed_straight"] * 2 + ["straight_10"] * 5
+    assert len({f.seed for f in flown}) == 7
+    assert result["scenarios"]["straight_10"] == {"success": 0.8,
+                                                  "outcomes": {"landed": 4, "crashed": 1}}
+    assert result["mean_success"] == pytest.approx(0.9)
+    flown.clear()
+    _select(fly_all, config, seed=0, final=False)
+    assert [f.scenario for f in flown] == ["seed_straight", "straight_10"]
+
+
+@pytest.mark.parametrize("by_scenario, message", [
+    ("{circle: 5}", "circle"),  # not a selection scenario
+    ("{seed_straight: 0}", "final_episodes_by_scenario.seed_straight"),
+    ("[seed_straight]", "final_episodes_by_scenario must be a mapping"),
+])
+def test_bad_final_episodes_by_scenario_names_the_key(tmp_path: Path, by_scenario: str,
+                                                      message: str) -> None:
+    text = TINY.format(obs_mode="sensors").replace(
+        "  episodes_per_scenario: 1\n",
+        f"  episodes_per_scenario: 1\n  final_episodes_by_scenario: {by_scenario}\n")
+    with pytest.raises(ValueError, match=message):
+        load_imitation_config(_write(tmp_path, text))
