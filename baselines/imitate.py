@@ -40,7 +40,8 @@ way: the teacher still flies from sensors, the student reads the privileged obse
 
 Writes into ``out_dir``: ``model.zip`` + ``vecnormalize.npz`` / ``.pkl`` (the selected student,
 loadable by ``--policy ppo:OUT`` and ``uav-land train --init-model``), ``final/`` (the last
-iteration's), ``imitate.json`` (command, settings, per-iteration history) and
+iteration's), with a final stage ``candidates/iteration_NN/`` (each candidate it flew),
+``imitate.json`` (command, settings, per-iteration history) and
 ``imitation_curve.png``; with ``save_dataset`` (``--save-dataset``) also ``dataset.npz``, every
 labelled sample (:func:`load_dataset`), for fitting other students offline::
 
@@ -434,7 +435,7 @@ def imitate(
         student.save(out / "final")
         if config.final_candidates and history:  # none with iterations < 1 (API callers)
             final_selection = _final_selection(fly_all, config, seed, history, snapshots,
-                                               student, pool)
+                                               student, pool, out / "candidates")
             student.restore(snapshots[final_selection["selected_iteration"]])
             student.save(out)
             _write_record(out, config, command, seed, history, total_steps, wall_start,
@@ -525,14 +526,17 @@ def _select(fly_all, config: ImitationConfig, seed: int, final: bool = False
 
 def _final_selection(fly_all, config: ImitationConfig, seed: int,
                      history: list[dict[str, Any]], snapshots: dict[int, dict[str, Any]],
-                     student: Student, pool: FlightPool | None) -> dict[str, Any]:
+                     student: Student, pool: FlightPool | None,
+                     candidates_dir: Path) -> dict[str, Any]:
     """Fly the best ``final_candidates`` iterations again on the final stage's seeds;
     ``{"candidates": [{"iteration", "selection"}, ...], "selected_iteration"}``, the
-    candidates in their first-stage order (the first of equals wins)."""
+    candidates in their first-stage order (the first of equals wins). Each candidate is
+    saved to ``candidates_dir/iteration_NN/``, so that it can be evaluated later."""
     candidates = _ranked(history)[:config.final_candidates]
     flown = []
     for iteration in candidates:
         student.restore(snapshots[iteration])
+        student.save(candidates_dir / f"iteration_{iteration:02d}")
         if pool is not None:
             pool.publish(student)
         flown.append({"iteration": iteration, "selection": _select(fly_all, config, seed,

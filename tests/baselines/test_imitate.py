@@ -528,6 +528,12 @@ def test_the_final_stage_reflies_the_best_iterations_and_keeps_its_pick(
     last = PPO.load(out / "final" / "model.zip", device="cpu").policy.state_dict()
     assert all(torch.equal(saved[k], weights[0][k]) for k in saved)
     assert not all(torch.equal(saved[k], last[k]) for k in saved)
+    # Every candidate is kept for later evaluation, with its own weights.
+    assert sorted(p.name for p in (out / "candidates").iterdir()) == ["iteration_00",
+                                                                     "iteration_02"]
+    kept = PPO.load(out / "candidates" / "iteration_02" / "model.zip",
+                    device="cpu").policy.state_dict()
+    assert all(torch.equal(kept[k], weights[2][k]) for k in kept)
 
 
 @pytest.mark.parametrize("selection, message", [
