@@ -85,3 +85,7 @@ selection:
               low_battery, circle_fast, figure8_fast, straight_10, gusty_touchdown,
               figure8_windy]
   episodes_per_scenario: 2
+  final_candidates: 5
+  final_episodes_per_scenario: 3
+  final_episodes_by_scenario: {low_battery: 20, straight_10: 10, randomized: 10,
+                               figure8_fast: 6, random: 6, figure8_windy: 6}

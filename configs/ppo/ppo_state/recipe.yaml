@@ -9,6 +9,6 @@ description: >
   checkpoint selected on the whole suite with training seeds.
 model_dir: results/models/ppo_state
 parts:
-  # All 12 iterations of imitate.yaml; the shipped student is iteration 11's (the best on
-  # the selection episodes).
+  # All 12 iterations of imitate.yaml; the shipped student is iteration 10's (the best of
+  # the final selection stage's 5 candidates).
   - {name: imitate, kind: imitate, config: imitate.yaml}
