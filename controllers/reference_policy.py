@@ -50,7 +50,7 @@ from controllers.mpc import (
 from controllers.relative_motion import RelativeVelocityConfig, RelativeVelocityEstimator
 from controllers.rover_ekf import RoverEkf, RoverEkfConfig
 from controllers.tag_filter import TagFilter, TagFilterConfig
-from uav_land_env.frames import yaw_from_quat
+from uav_land_env.frames import lowest_foot_below_m, yaw_from_quat
 from uav_land_env.validation import check_range
 
 _OFFBOARD_INDEX = 1  # autopilot_mode one-hot order: DISARMED, OFFBOARD, HOLD, LAND, RTL
@@ -333,13 +333,11 @@ class ReferencePilot:
         rotation), which is ``foot_drop`` more than a level drone's ``L``. The tilt is
         ``acos(r_zz)``.
         """
-        x, y, z, w = (float(q) for q in quaternion_xyzw)
         length = self.calibration.landing_gear_height_m
-        a, b = self.calibration.landing_gear_offset_m
         centre = -length * _body_z_horizontal(quaternion_xyzw)
-        r_zx, r_zy, r_zz = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
-        drop = length * r_zz + a * abs(r_zx) + b * abs(r_zy) - length
-        return centre, max(drop, 0.0), math.acos(max(-1.0, min(1.0, r_zz)))
+        depth, r_zz = lowest_foot_below_m(quaternion_xyzw, length,
+                                          self.calibration.landing_gear_offset_m)
+        return centre, max(depth - length, 0.0), math.acos(max(-1.0, min(1.0, r_zz)))
 
     # ------------------------------------------------------------------ one step
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:

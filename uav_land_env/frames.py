@@ -252,3 +252,19 @@ def tilt_angle_rad(q: ArrayLike) -> float:
     """Angle between the body's up axis and the world's up axis (either frame pair)."""
     x, y, _, _ = (float(c) for c in np.asarray(q, dtype=float))
     return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
+
+
+def lowest_foot_below_m(quaternion_xyzw: ArrayLike, leg_length_m: float,
+                        leg_offset_m: tuple[float, float]) -> tuple[float, float]:
+    """``(depth_m, r_zz)``: how far below the body centre the lowest of four feet at
+    ``(+-a, +-b, -L)`` in the body frame (FLU) hangs, and the world-z component of the
+    body's z axis (``cos(tilt)``), for an FLU -> ENU attitude ``(x, y, z, w)``.
+
+    The depth is ``L r_zz + a |r_zx| + b |r_zy|`` (``r_z*``: the world-z row of the body
+    rotation): ``L`` when level, more for a leaning drone, whose lowest foot touches a
+    surface before a level drone's would."""
+    x, y, z, w = (float(q) for q in quaternion_xyzw)
+    a, b = (float(v) for v in leg_offset_m)
+    r_zx, r_zy = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
+    r_zz = 1.0 - 2.0 * (x * x + y * y)
+    return leg_length_m * r_zz + a * abs(r_zx) + b * abs(r_zy), r_zz

@@ -136,6 +136,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from uav_land_env.frames import lowest_foot_below_m
 from uav_land_env.sim.airframe import AirframeConfig
 
 LEARNER_OBS_MODES = ("sensors", "state")
@@ -286,23 +287,18 @@ def gear_near(pad_height_offset_m: float, quaternion_xyzw: Sequence[float],
     tilt_rad]`` for the pad's vertical offset from the body centre (negative: the pad is
     below) and the attitude (FLU -> ENU quaternion).
 
-    The feet sit at ``(+-a, +-b, -L)`` in the body frame; the lowest is
-    ``L r_zz + a |r_zx| + b |r_zy|`` below the body centre (``r_z*``: the world-z row of the
-    body rotation), so its height above the pad is ``-offset_z`` less that: 0 when a foot
-    touches, ``-offset_z - L`` for a level drone."""
-    x, y, z, w = (float(v) for v in quaternion_xyzw)
-    r_zx, r_zy = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
-    r_zz = 1.0 - 2.0 * (x * x + y * y)
-    a, b = (float(v) for v in leg_offset_m)
-    foot_m = -float(pad_height_offset_m) - (leg_length_m * r_zz + a * abs(r_zx) + b * abs(r_zy))
-    units = min(1.0, max(-1.0, foot_m / GEAR_NEAR_SCALE_M))
+    The lowest foot hangs :func:`uav_land_env.frames.lowest_foot_below_m` below the body
+    centre, so its height above the pad is ``-offset_z`` less that: 0 when a foot touches,
+    ``-offset_z - L`` for a level drone."""
+    depth_m, r_zz = lowest_foot_below_m(quaternion_xyzw, leg_length_m, leg_offset_m)
+    units = min(1.0, max(-1.0, (-float(pad_height_offset_m) - depth_m) / GEAR_NEAR_SCALE_M))
     return [units, math.acos(max(-1.0, min(1.0, r_zz)))]
 
 
 def _gear_near_feature(obs: Mapping[str, Any], values: list[float], f: Any) -> list[float]:
     q = obs["drone_quaternion_xyzw"]
     if f.obs_mode == "sensors" and f._memory_xyz is None:  # no tag fix yet: "far above"
-        return [1.0, gear_near(-1.0e3, q)[1]]
+        return [1.0, gear_near(0.0, q)[1]]
     return gear_near(values[f._slices[_PAD_OFFSET_KEY[f.obs_mode]]][2], q)
 
 
