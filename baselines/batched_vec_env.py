@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from baselines.training_envs import mark_episode_end
 from uav_land_env.vector_env import MovingPadLandingVectorEnv
-from uav_land_env.wrappers import LearnerFeatures, heading_action_to_world
+from uav_land_env.wrappers import LearnerFeatures
 
 
 class BatchedVecEnv(VecEnv):
@@ -79,10 +79,9 @@ class BatchedVecEnv(VecEnv):
         if self.learner and actions.shape == (self.num_envs, 4):
             # Heading-frame actions, as LearnerObservation takes them (any other shape:
             # the vector env's own error names it).
-            actions = heading_action_to_world(
-                actions, np.array([f.heading_yaw_rad for f in self._features]))
-            for features, command in zip(self._features, actions, strict=True):
-                features.record_command(command)
+            # Each slot's features turn its action into the setpoint and record it.
+            actions = np.stack([features.to_world(action) for features, action
+                                in zip(self._features, actions, strict=True)])
         infos, finals = self.vector_env.step_episodes(actions)
         venv = self.vector_env
         dones = venv.terminations | venv.truncations

@@ -75,7 +75,6 @@ from uav_land_env import ENV_ID
 from uav_land_env.wrappers import (
     LearnerFeatures,
     LearnerObservation,
-    world_action_to_heading,
 )
 
 RL_EXTRA_HINT = "imitation needs stable-baselines3 and torch: pip install -e '.[rl]'"
@@ -243,11 +242,12 @@ class Episodes:
             if label or by_teacher:
                 teacher_action, _ = self.teacher.predict(obs, episode_start=start)
             start = False
-            yaw = features.heading_yaw_rad  # the student acts in this heading frame
             if label:
                 for key, value in learner.items():
                     rows[key].append(value)
-                labels.append(world_action_to_heading(teacher_action, yaw))
+                # The student's action for the teacher's command: in this observation's
+                # heading frame (relative to the pad with the action_reference feature).
+                labels.append(features.from_world(teacher_action))
                 if weighted:  # only the loss weight reads it
                     truth = inner.truth()
                     drone, pad = truth["drone_position_m"], truth["landing_point_m"]

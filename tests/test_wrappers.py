@@ -12,12 +12,14 @@ from scipy.spatial.transform import Rotation
 import uav_land_env  # noqa: F401
 from controllers import ReferencePolicy
 from uav_land_env.wrappers import (
+    ACTION_REFERENCE_MIN_SAMPLES,
     BATTERY_GUARD_SOC,
     BatchedLearnerFeatures,
     LearnerFeatures,
     LearnerObservation,
     battery_reserve,
     gear_near,
+    heading_action_to_world,
     home_near,
     learner_extras_of,
     learner_obs_mode_of,
@@ -82,7 +84,7 @@ def test_turning_and_moving_the_whole_scene_leaves_the_learner_observation_uncha
     stream, dt = _stream(obs_mode, commands=commands)
     assert sum(o.get("tag_visible", [1.0])[0] for o in stream) > 50  # the memory is exercised
     extras = ["battery_reserve", "last_command", "command_average", "home_near", "pad_near",
-              "gear_near"]
+              "gear_near", "action_reference"]
     here = LearnerFeatures(obs_mode, dt, extras=extras)
     there = LearnerFeatures(obs_mode, dt, home_xy_m=tuple(SHIFT_M), extras=extras)
     largest_raw_change = 0.0
@@ -245,6 +247,58 @@ def test_actions_are_in_the_heading_frame():
     world = np.array([0.3, -1.2, 0.0, 0.0])
     np.testing.assert_allclose(heading_action_to_world(world_action_to_heading(world, 0.7), 0.7),
                                world, atol=1e-6)
+
+
+@pytest.mark.parametrize("obs_mode", ["sensors", "state"])
+def test_relative_actions_add_the_action_reference_and_invert(obs_mode):
+    """With action_reference a zero action flies the reference velocity; from_world is
+    to_world's inverse; the batched features add each slot's own reference."""
+    stream, dt = _stream(obs_mode, steps=900)
+    features = LearnerFeatures(obs_mode, dt, extras=["action_reference"])
+    plain = LearnerFeatures(obs_mode, dt)
+    batched = BatchedLearnerFeatures(obs_mode, dt, 2, extras=["action_reference"])
+    action = np.array([0.4, -0.3, 0.5, 0.1], dtype=np.float32)
+    largest_reference = 0.0
+    for step, obs in enumerate(stream):
+        learner = features(obs)
+        plain(obs)
+        reference = learner["action_reference"]
+        largest_reference = max(largest_reference, float(np.hypot(*reference)))
+        if obs_mode == "state":  # the rover's true velocity, in the heading frame
+            np.testing.assert_allclose(reference, plain(obs)["pad_velocity_mps"], atol=1e-5)
+            plain.reset()
+        # Heading frame: a zero action flies the reference, anything else adds to it.
+        relative = features.to_world(action)
+        absolute = heading_action_to_world(action + np.r_[reference, 0.0, 0.0],
+                                           features.heading_yaw_rad)
+        np.testing.assert_allclose(relative, absolute, atol=1e-5)
+        np.testing.assert_allclose(features.from_world(relative), action, atol=1e-5)
+        batched({k: np.stack([v, v]) for k, v in obs.items()}, episode_start=[step == 0] * 2)
+        if step % 100 == 0:
+            pair = batched.to_world(np.stack([action, np.zeros(4, np.float32)]))
+            np.testing.assert_allclose(pair[0], relative, atol=1e-5)  # same stream
+            np.testing.assert_allclose(pair[1], [*batched.slots[1]._reference_world, 0, 0],
+                                       atol=1e-5)
+    assert largest_reference > 0.4  # the rover drove (0.5 m/s): the reference was not a constant zero
+    if obs_mode == "sensors":  # the tag's velocity took over from GPS once it was tracked
+        assert features._pad_velocity_samples >= ACTION_REFERENCE_MIN_SAMPLES
+        np.testing.assert_allclose(features._reference_world, features._pad_velocity)
+
+
+def test_the_action_reference_is_gps_until_the_tag_velocity_settles():
+    """Before the tag has fed ACTION_REFERENCE_MIN_SAMPLES velocity samples, the reference
+    is the rover GPS line's slope (the rover_gps_velocity_mps feature)."""
+    stream, dt = _stream("sensors", steps=900)
+    features = LearnerFeatures("sensors", dt, extras=["action_reference"])
+    checked = 0
+    for obs in stream:
+        learner = features(obs)
+        if features._pad_velocity_samples < ACTION_REFERENCE_MIN_SAMPLES:
+            np.testing.assert_allclose(learner["action_reference"],
+                                       learner["rover_gps_velocity_mps"], atol=1e-6)
+            checked += float(np.hypot(*learner["rover_gps_velocity_mps"])) > 0.1
+        features.record_command(np.zeros(4))
+    assert checked > 20  # the GPS reference was in use while the rover moved
 
 
 def test_the_wrapper_steps_the_env_with_the_world_frame_setpoint():

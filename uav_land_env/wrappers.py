@@ -64,6 +64,10 @@ gear_near                        2      the lowest foot's height above the pad (
                                         offset and the attitude, :func:`gear_near`) in units
                                         of ``GEAR_NEAR_SCALE_M``, clipped to [-1, 1] (1 before
                                         the first tag fix), and the tilt (rad)
+action_reference                 2      the pad velocity the horizontal action is relative to
+                                        (heading frame; see below). With it, **actions are
+                                        relative**: the command is the reference plus the
+                                        action's horizontal part
 ===============================  =====  ======================================================
 
 ``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
@@ -93,6 +97,19 @@ contact margin. The reference policy presses, levels or holds by that foot's hei
 the tilt; ``pad_near`` carries them only through a nonlinear function of the offset and
 the attitude. The geometry is the nominal airframe's landing gear (public calibration,
 which domain randomisation does not change).
+
+``action_reference`` makes the action a correction to the pad's motion. A teacher chasing
+a pad at 10 m/s commands about 10 m/s, and an MLP that fits that absolute command with a
+1 % error is 0.1 m/s off the pad at contact, where the feet start to slide; relative to
+the pad's estimated velocity it fits a command of tenths of a m/s, whose error is as
+small. The reference is the best pad velocity the observation carries: for ``sensors``,
+``pad_velocity_mps`` (the tag's) once ``ACTION_REFERENCE_MIN_SAMPLES`` detection pairs
+have fed it and while the last detection is at most ``ACTION_REFERENCE_MAX_TAG_AGE_S``
+old, else the rover GPS line's slope (``rover_gps_velocity_mps``, 0 until its third fix);
+for ``state``, the rover's true velocity. :meth:`LearnerFeatures.to_world` adds it and
+:meth:`LearnerFeatures.from_world` (a teacher's ENU command as the student's label)
+subtracts it; vertical speed and yaw rate stay absolute. A model's saved space names the
+feature, so whoever loads it sends relative actions through the same features.
 
 ``last_command`` and ``command_average`` are the policy's own memory: what it has been
 commanding. A teacher with internal state (the reference policy's mission phase: chasing,
@@ -161,6 +178,12 @@ PAD_NEAR_SCALE_M = 0.5
 #: Metres per unit of ``gear_near``'s foot height: the touchdown gate (0.1 m above the
 #: contact) sits at half a unit and the press margin (3 cm) at 0.15.
 GEAR_NEAR_SCALE_M = 0.2
+#: ``action_reference`` takes the tag's pad velocity once this many detection pairs have
+#: fed its EMA (from 0, 15 % a sample: 80 % of the way) ...
+ACTION_REFERENCE_MIN_SAMPLES = 10
+#: ... and while the last detection is at most this old (a held velocity goes stale in a
+#: turn); otherwise the rover GPS line's slope.
+ACTION_REFERENCE_MAX_TAG_AGE_S = 3.0
 _NOMINAL_AIRFRAME = AirframeConfig()
 
 _COMMON = {
@@ -207,7 +230,7 @@ LEARNER_LAYOUTS: dict[str, dict[str, int]] = {
 #: Optional features of either mode (module docstring), appended after the layout's.
 LEARNER_EXTRAS: dict[str, int] = {"battery_reserve": 1, "last_command": 4,
                                   "command_average": 4, "home_near": 2, "pad_near": 3,
-                                  "gear_near": 2}
+                                  "gear_near": 2, "action_reference": 2}
 #: The extras computed from the commands sent (they need ``record_command``).
 COMMAND_EXTRAS = ("last_command", "command_average")
 
@@ -302,6 +325,20 @@ def _gear_near_feature(obs: Mapping[str, Any], values: list[float], f: Any) -> l
     return gear_near(values[f._slices[_PAD_OFFSET_KEY[f.obs_mode]]][2], q)
 
 
+def _action_reference_feature(obs: Mapping[str, Any], values: list[float], f: Any) -> list[float]:
+    if f.obs_mode == "state":
+        ref = (float(obs["rover_velocity_mps"][0]), float(obs["rover_velocity_mps"][1]))
+    elif (f._pad_velocity_samples >= ACTION_REFERENCE_MIN_SAMPLES
+          and f._last_detection is not None
+          and f._time_s - f._last_detection[0] <= ACTION_REFERENCE_MAX_TAG_AGE_S):
+        ref = (f._pad_velocity[0], f._pad_velocity[1])
+    else:
+        ref = f._gps_velocity_world
+    f._reference_world = ref
+    c, s = math.cos(f.heading_yaw_rad), math.sin(f.heading_yaw_rad)
+    return list(_heading(c, s, *ref))
+
+
 #: Where ``pad_near`` reads the pad offset: the dead-reckoned tag memory (it holds the
 #: last fix while the tag is out of view, as it is at contact), or the privileged offset.
 _PAD_OFFSET_KEY = {"sensors": "tag_memory_offset_m", "state": "pad_offset_m"}
@@ -317,6 +354,7 @@ _EXTRA_FEATURES: dict[str, Any] = {
     "pad_near": lambda obs, values, f: pad_near(
         values[f._slices[_PAD_OFFSET_KEY[f.obs_mode]]]),
     "gear_near": _gear_near_feature,
+    "action_reference": _action_reference_feature,
 }
 
 
@@ -383,6 +421,7 @@ class LearnerFeatures:
         self.size = offset
         self.heading_yaw_rad = 0.0  # the yaw the last observation was expressed in
         self._needs_commands = any(e in COMMAND_EXTRAS for e in self.extras)
+        self.relative_actions = "action_reference" in self.extras
         self._command_gain = min(1.0, self.control_dt_s / COMMAND_AVERAGE_TAU_S)
         self.reset()
 
@@ -395,6 +434,9 @@ class LearnerFeatures:
         self._memory_xyz: list[float] | None = None  # world-frame offset, dead-reckoned
         self._last_detection: tuple[float, float, float] | None = None  # time, x, y
         self._pad_velocity = [0.0, 0.0]  # world frame
+        self._pad_velocity_samples = 0
+        self._gps_velocity_world = (0.0, 0.0)
+        self._reference_world = (0.0, 0.0)  # what relative actions add (action_reference)
         self._last_command = [0.0, 0.0, 0.0, 0.0]  # ENU, as sent
         self._command_average = [0.0, 0.0, 0.0, 0.0]  # ENU
         self._command_recorded = False
@@ -416,10 +458,24 @@ class LearnerFeatures:
 
     def to_world(self, action: Any) -> np.ndarray:
         """A heading-frame action for the last observation as the env's ENU setpoint,
-        recorded as the command sent (:meth:`record_command`)."""
+        recorded as the command sent (:meth:`record_command`). With ``action_reference``
+        the action's horizontal part is relative to that reference (module docstring)."""
         world = heading_action_to_world(action, self.heading_yaw_rad)
+        if self.relative_actions:
+            world[0] += self._reference_world[0]
+            world[1] += self._reference_world[1]
         self.record_command(world)
         return world
+
+    def from_world(self, world_action: Any) -> np.ndarray:
+        """The inverse of :meth:`to_world` (without recording): the heading-frame action
+        that sends the ENU setpoint ``world_action`` after the last observation, e.g. a
+        teacher's command as the student's label."""
+        world = np.array(world_action, dtype=np.float64).reshape(4)
+        if self.relative_actions:
+            world[0] -= self._reference_world[0]
+            world[1] -= self._reference_world[1]
+        return world_action_to_heading(world, self.heading_yaw_rad)
 
     def __call__(self, obs: Mapping[str, Any]) -> dict[str, np.ndarray]:
         """The learner observation for the next raw observation of the episode."""
@@ -513,6 +569,7 @@ class LearnerFeatures:
                     for i in (0, 1):
                         self._pad_velocity[i] += PAD_VELOCITY_EMA * (
                             sample[i] - self._pad_velocity[i])
+                    self._pad_velocity_samples += 1
             self._last_detection = (t, tx, ty)
             self._memory_xyz = [tx, ty, tz]
         elif self._memory_xyz is not None:
@@ -539,6 +596,7 @@ class LearnerFeatures:
         """Least-squares line through the windowed fixes: (offset now, velocity), heading."""
         n = len(self._gps_fixes)
         if n == 0:
+            self._gps_velocity_world = (0.0, 0.0)
             return (0.0, 0.0), (0.0, 0.0)
         times = [f[0] for f in self._gps_fixes]
         mean_t = sum(times) / n
@@ -552,6 +610,7 @@ class LearnerFeatures:
                     sum((f[0] - mean_t) * (f[1] - mean_x) for f in self._gps_fixes) / spread,
                     sum((f[0] - mean_t) * (f[2] - mean_y) for f in self._gps_fixes) / spread,
                 )
+        self._gps_velocity_world = velocity
         x_now = mean_x + velocity[0] * (t - mean_t)
         y_now = mean_y + velocity[1] * (t - mean_t)
         return _heading(c, s, x_now - px, y_now - py), _heading(c, s, *velocity)
@@ -596,8 +655,12 @@ class BatchedLearnerFeatures:
         each slot's command sent)."""
         if np.ndim(action) == 1:
             return self.slots[0].to_world(action)
-        yaws = np.array([slot.heading_yaw_rad for slot in self.slots[:len(action)]])
-        world = heading_action_to_world(action, yaws)
+        slots = self.slots[:len(action)]
+        world = heading_action_to_world(action, np.array([slot.heading_yaw_rad
+                                                          for slot in slots]))
+        if slots and slots[0].relative_actions:
+            world[:, :2] += np.array([slot._reference_world for slot in slots],
+                                     dtype=np.float32)
         for slot, command in zip(self.slots, world, strict=False):  # more slots than rows: ok
             slot.record_command(command)
         return world

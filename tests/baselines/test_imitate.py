@@ -395,6 +395,31 @@ def test_the_aggregated_dataset_can_be_saved_and_read_back(tmp_path: Path) -> No
     assert not list(out.glob("*.tmp.npz"))
 
 
+def test_relative_action_labels_are_the_teachers_command_less_the_reference(
+        tmp_path: Path) -> None:
+    """With ``action_reference`` the labels are relative: the teacher-flown first iteration
+    gives, step for step, the absolute labels less the reference (horizontal only)."""
+    from baselines.imitate import load_dataset
+
+    plain = tmp_path / "plain"
+    imitate(_write(tmp_path, TINY.format(obs_mode="sensors")), plain, progress=False,
+            save_dataset=True)
+    text = TINY.format(obs_mode="sensors").replace(
+        "  net_arch: [16]", "  net_arch: [16]\n  extras: [action_reference]")
+    relative = tmp_path / "relative"
+    imitate(_write(tmp_path, text, "relative.yaml"), relative, progress=False,
+            save_dataset=True)
+    obs_a, labels_a, extra_a = load_dataset(plain / "dataset.npz")
+    obs_r, labels_r, extra_r = load_dataset(relative / "dataset.npz")
+    first = extra_a["iteration"] == 0  # flown by the teacher in both runs
+    assert np.array_equal(first, extra_r["iteration"] == 0) and first.sum() == 80
+    reference = obs_r["action_reference"][first]
+    np.testing.assert_allclose(labels_r[first][:, :2] + reference, labels_a[first][:, :2],
+                               atol=1e-5)
+    np.testing.assert_array_equal(labels_r[first][:, 2:], labels_a[first][:, 2:])
+    assert np.max(np.abs(reference)) > 0.1  # the rover's motion was in the reference
+
+
 def test_worker_processes_train_the_same_student(tmp_path: Path) -> None:
     # Two processes fly the episodes; the aggregated data, the fits and the selection are
     # the ones of a single process, so the weights and the history match.
