@@ -12,7 +12,6 @@ from scipy.spatial.transform import Rotation
 import uav_land_env  # noqa: F401
 from controllers import ReferencePolicy
 from uav_land_env.wrappers import (
-    ACTION_REFERENCE_MIN_SAMPLES,
     BATTERY_GUARD_SOC,
     BatchedLearnerFeatures,
     LearnerFeatures,
@@ -280,25 +279,31 @@ def test_relative_actions_add_the_action_reference_and_invert(obs_mode):
             np.testing.assert_allclose(pair[1], [*batched.slots[1]._reference_world, 0, 0],
                                        atol=1e-5)
     assert largest_reference > 0.4  # the rover drove (0.5 m/s): the reference was not a constant zero
-    if obs_mode == "sensors":  # the tag's velocity took over from GPS once it was tracked
-        assert features._pad_velocity_samples >= ACTION_REFERENCE_MIN_SAMPLES
+    if obs_mode == "sensors":  # the tag's velocity, in the world frame
         np.testing.assert_allclose(features._reference_world, features._pad_velocity)
 
 
-def test_the_action_reference_is_gps_until_the_tag_velocity_settles():
-    """Before the tag has fed ACTION_REFERENCE_MIN_SAMPLES velocity samples, the reference
-    is the rover GPS line's slope (the rover_gps_velocity_mps feature)."""
+def test_the_action_reference_is_the_tag_velocity_from_zero():
+    """For sensors the reference is pad_velocity_mps: 0 before the first detections (the
+    command is absolute in the chase), then filtered up to the pad's, never a jump."""
     stream, dt = _stream("sensors", steps=900)
     features = LearnerFeatures("sensors", dt, extras=["action_reference"])
-    checked = 0
+    previous, largest_jump, before_tag, first = np.zeros(2), 0.0, 0, None
     for obs in stream:
         learner = features(obs)
-        if features._pad_velocity_samples < ACTION_REFERENCE_MIN_SAMPLES:
-            np.testing.assert_allclose(learner["action_reference"],
-                                       learner["rover_gps_velocity_mps"], atol=1e-6)
-            checked += float(np.hypot(*learner["rover_gps_velocity_mps"])) > 0.1
-        features.record_command(np.zeros(4))
-    assert checked > 20  # the GPS reference was in use while the rover moved
+        np.testing.assert_array_equal(learner["action_reference"], learner["pad_velocity_mps"])
+        if features._last_detection is None:
+            np.testing.assert_array_equal(learner["action_reference"], np.zeros(2))
+            before_tag += 1
+        elif first is None and np.any(learner["action_reference"]):
+            first = float(np.hypot(*learner["action_reference"]))
+        moved = np.hypot(*(learner["action_reference"] - previous))
+        largest_jump = max(largest_jump, float(moved))
+        previous = learner["action_reference"]
+    assert before_tag > 20 and features._last_detection is not None
+    assert 0.4 < float(np.hypot(*features._reference_world)) < 0.6  # the rover's 0.5 m/s
+    assert first is not None and first < 0.2  # the first sample moves it a fraction ...
+    assert largest_jump < 0.3  # ... and no later step jumps to the pad's speed
 
 
 def test_the_wrapper_steps_the_env_with_the_world_frame_setpoint():

@@ -64,10 +64,10 @@ gear_near                        2      the lowest foot's height above the pad (
                                         offset and the attitude, :func:`gear_near`) in units
                                         of ``GEAR_NEAR_SCALE_M``, clipped to [-1, 1] (1 before
                                         the first tag fix), and the tilt (rad)
-action_reference                 2      the pad velocity the horizontal action is relative to
-                                        (heading frame; see below). With it, **actions are
-                                        relative**: the command is the reference plus the
-                                        action's horizontal part
+action_reference                 2      the velocity the horizontal action is relative to:
+                                        ``pad_velocity_mps`` (see below). With it, **actions
+                                        are relative**: the command is the reference plus
+                                        the action's horizontal part
 ===============================  =====  ======================================================
 
 ``battery_reserve`` exists because the mission's guard is a sharp threshold on one input:
@@ -102,11 +102,10 @@ which domain randomisation does not change).
 a pad at 10 m/s commands about 10 m/s, and an MLP that fits that absolute command with a
 1 % error is 0.1 m/s off the pad at contact, where the feet start to slide; relative to
 the pad's estimated velocity it fits a command of tenths of a m/s, whose error is as
-small. The reference is the best pad velocity the observation carries: for ``sensors``,
-``pad_velocity_mps`` (the tag's) once ``ACTION_REFERENCE_MIN_SAMPLES`` detection pairs
-have fed it and while the last detection is at most ``ACTION_REFERENCE_MAX_TAG_AGE_S``
-old, else the rover GPS line's slope (``rover_gps_velocity_mps``, 0 until its third fix);
-for ``state``, the rover's true velocity. :meth:`LearnerFeatures.to_world` adds it and
+small. The reference is ``pad_velocity_mps``: for ``sensors`` the tag's velocity, 0 until
+the first detections and then filtered up to the pad's (so the reference never jumps),
+held while the tag is out of view; for ``state`` the rover's true velocity. The rover GPS
+slope is not used: its noise (tenths of a m/s) would go straight into the command. :meth:`LearnerFeatures.to_world` adds it and
 :meth:`LearnerFeatures.from_world` (a teacher's ENU command as the student's label)
 subtracts it; vertical speed and yaw rate stay absolute. A model's saved space names the
 feature, so whoever loads it sends relative actions through the same features.
@@ -178,12 +177,6 @@ PAD_NEAR_SCALE_M = 0.5
 #: Metres per unit of ``gear_near``'s foot height: the touchdown gate (0.1 m above the
 #: contact) sits at half a unit and the press margin (3 cm) at 0.15.
 GEAR_NEAR_SCALE_M = 0.2
-#: ``action_reference`` takes the tag's pad velocity once this many detection pairs have
-#: fed its EMA (from 0, 15 % a sample: 80 % of the way) ...
-ACTION_REFERENCE_MIN_SAMPLES = 10
-#: ... and while the last detection is at most this old (a held velocity goes stale in a
-#: turn); otherwise the rover GPS line's slope.
-ACTION_REFERENCE_MAX_TAG_AGE_S = 3.0
 _NOMINAL_AIRFRAME = AirframeConfig()
 
 _COMMON = {
@@ -328,15 +321,10 @@ def _gear_near_feature(obs: Mapping[str, Any], values: list[float], f: Any) -> l
 def _action_reference_feature(obs: Mapping[str, Any], values: list[float], f: Any) -> list[float]:
     if f.obs_mode == "state":
         ref = (float(obs["rover_velocity_mps"][0]), float(obs["rover_velocity_mps"][1]))
-    elif (f._pad_velocity_samples >= ACTION_REFERENCE_MIN_SAMPLES
-          and f._last_detection is not None
-          and f._time_s - f._last_detection[0] <= ACTION_REFERENCE_MAX_TAG_AGE_S):
-        ref = (f._pad_velocity[0], f._pad_velocity[1])
     else:
-        ref = f._gps_velocity_world
+        ref = (f._pad_velocity[0], f._pad_velocity[1])
     f._reference_world = ref
-    c, s = math.cos(f.heading_yaw_rad), math.sin(f.heading_yaw_rad)
-    return list(_heading(c, s, *ref))
+    return list(values[f._slices["pad_velocity_mps"]])  # the same, in the heading frame
 
 
 #: Where ``pad_near`` reads the pad offset: the dead-reckoned tag memory (it holds the
@@ -434,8 +422,6 @@ class LearnerFeatures:
         self._memory_xyz: list[float] | None = None  # world-frame offset, dead-reckoned
         self._last_detection: tuple[float, float, float] | None = None  # time, x, y
         self._pad_velocity = [0.0, 0.0]  # world frame
-        self._pad_velocity_samples = 0
-        self._gps_velocity_world = (0.0, 0.0)
         self._reference_world = (0.0, 0.0)  # what relative actions add (action_reference)
         self._last_command = [0.0, 0.0, 0.0, 0.0]  # ENU, as sent
         self._command_average = [0.0, 0.0, 0.0, 0.0]  # ENU
@@ -569,7 +555,6 @@ class LearnerFeatures:
                     for i in (0, 1):
                         self._pad_velocity[i] += PAD_VELOCITY_EMA * (
                             sample[i] - self._pad_velocity[i])
-                    self._pad_velocity_samples += 1
             self._last_detection = (t, tx, ty)
             self._memory_xyz = [tx, ty, tz]
         elif self._memory_xyz is not None:
@@ -596,7 +581,6 @@ class LearnerFeatures:
         """Least-squares line through the windowed fixes: (offset now, velocity), heading."""
         n = len(self._gps_fixes)
         if n == 0:
-            self._gps_velocity_world = (0.0, 0.0)
             return (0.0, 0.0), (0.0, 0.0)
         times = [f[0] for f in self._gps_fixes]
         mean_t = sum(times) / n
@@ -610,7 +594,6 @@ class LearnerFeatures:
                     sum((f[0] - mean_t) * (f[1] - mean_x) for f in self._gps_fixes) / spread,
                     sum((f[0] - mean_t) * (f[2] - mean_y) for f in self._gps_fixes) / spread,
                 )
-        self._gps_velocity_world = velocity
         x_now = mean_x + velocity[0] * (t - mean_t)
         y_now = mean_y + velocity[1] * (t - mean_t)
         return _heading(c, s, x_now - px, y_now - py), _heading(c, s, *velocity)

@@ -401,10 +401,12 @@ def test_relative_action_labels_are_the_teachers_command_less_the_reference(
     gives, step for step, the absolute labels less the reference (horizontal only)."""
     from baselines.imitate import load_dataset
 
+    # Long enough episodes for the tag to come into view (the reference is 0 before).
+    base = TINY.format(obs_mode="sensors").replace("max_episode_steps: 40",
+                                                   "max_episode_steps: 200")
     plain = tmp_path / "plain"
-    imitate(_write(tmp_path, TINY.format(obs_mode="sensors")), plain, progress=False,
-            save_dataset=True)
-    text = TINY.format(obs_mode="sensors").replace(
+    imitate(_write(tmp_path, base), plain, progress=False, save_dataset=True)
+    text = base.replace(
         "  net_arch: [16]", "  net_arch: [16]\n  extras: [action_reference]")
     relative = tmp_path / "relative"
     imitate(_write(tmp_path, text, "relative.yaml"), relative, progress=False,
@@ -412,7 +414,7 @@ def test_relative_action_labels_are_the_teachers_command_less_the_reference(
     obs_a, labels_a, extra_a = load_dataset(plain / "dataset.npz")
     obs_r, labels_r, extra_r = load_dataset(relative / "dataset.npz")
     first = extra_a["iteration"] == 0  # flown by the teacher in both runs
-    assert np.array_equal(first, extra_r["iteration"] == 0) and first.sum() == 80
+    assert np.array_equal(first, extra_r["iteration"] == 0) and first.sum() == 400
     reference = obs_r["action_reference"][first]
     np.testing.assert_allclose(labels_r[first][:, :2] + reference, labels_a[first][:, :2],
                                atol=1e-5)
