@@ -278,7 +278,7 @@ def test_relative_actions_add_the_action_reference_and_invert(obs_mode):
             np.testing.assert_allclose(pair[0], relative, atol=1e-5)  # same stream
             np.testing.assert_allclose(pair[1], [*batched.slots[1]._reference_world, 0, 0],
                                        atol=1e-5)
-    assert largest_reference > 0.4  # the rover drove (0.5 m/s): the reference was not a constant zero
+    assert largest_reference > 0.4  # the rover drove (0.5 m/s): not a constant zero
     if obs_mode == "sensors":  # the tag's velocity, in the world frame
         np.testing.assert_allclose(features._reference_world, features._pad_velocity)
 

@@ -99,16 +99,17 @@ the attitude. The geometry is the nominal airframe's landing gear (public calibr
 which domain randomisation does not change).
 
 ``action_reference`` makes the action a correction to the pad's motion. A teacher chasing
-a pad at 10 m/s commands about 10 m/s, and an MLP that fits that absolute command with a
-1 % error is 0.1 m/s off the pad at contact, where the feet start to slide; relative to
-the pad's estimated velocity it fits a command of tenths of a m/s, whose error is as
-small. The reference is ``pad_velocity_mps``: for ``sensors`` the tag's velocity, 0 until
-the first detections and then filtered up to the pad's (so the reference never jumps),
-held while the tag is out of view; for ``state`` the rover's true velocity. The rover GPS
-slope is not used: its noise (tenths of a m/s) would go straight into the command. :meth:`LearnerFeatures.to_world` adds it and
-:meth:`LearnerFeatures.from_world` (a teacher's ENU command as the student's label)
-subtracts it; vertical speed and yaw rate stay absolute. A model's saved space names the
-feature, so whoever loads it sends relative actions through the same features.
+a pad at 10 m/s commands about 10 m/s, and an MLP that fits that absolute command with a 1
+% error is 0.1 m/s off the pad at contact, where the feet start to slide; relative to the
+pad's estimated velocity it fits a command of tenths of a m/s, whose error is as small.
+The reference is ``pad_velocity_mps``: for ``sensors`` the tag's velocity, 0 until the
+first detections and then filtered up to the pad's (so the reference never jumps), held
+while the tag is out of view; for ``state`` the rover's true velocity. The rover GPS slope
+is not used: its noise (tenths of a m/s) would go straight into the command.
+:meth:`LearnerFeatures.to_world` adds the reference and :meth:`LearnerFeatures.from_world`
+(a teacher's ENU command as the student's label) subtracts it; vertical speed and yaw rate
+stay absolute. A model's saved space names the feature, so whoever loads it sends relative
+actions through the same features.
 
 ``last_command`` and ``command_average`` are the policy's own memory: what it has been
 commanding. A teacher with internal state (the reference policy's mission phase: chasing,
