@@ -99,8 +99,8 @@ the attitude. The geometry is the nominal airframe's landing gear (public calibr
 which domain randomisation does not change).
 
 ``action_reference`` makes the action a correction to the pad's motion. A teacher chasing
-a pad at 10 m/s commands about 10 m/s, and an MLP that fits that absolute command with a 1
-% error is 0.1 m/s off the pad at contact, where the feet start to slide; relative to the
+a pad at 10 m/s commands about 10 m/s, and an MLP that fits that absolute command with a
+1 % error is 0.1 m/s off the pad at contact, where the feet start to slide; relative to the
 pad's estimated velocity it fits a command of tenths of a m/s, whose error is as small.
 The reference is ``pad_velocity_mps``: for ``sensors`` the tag's velocity, 0 until the
 first detections and then filtered up to the pad's (so the reference never jumps), held
