@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -69,9 +70,21 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         if args.backend == "ray":
             from baselines.ray_backend import evaluate_on_ray
 
+            if args.workers is not None and (args.address or os.environ.get("RAY_ADDRESS")):
+                raise ValueError("--workers sizes a local Ray; a cluster (--address or "
+                                 "RAY_ADDRESS) has its own cores: leave --workers out")
             per_scenario = [records for records, _ in evaluate_on_ray(
                 [(args.policy, scenario, args.episodes, args.seed) for scenario in scenarios],
-                tag_source=args.tag_source, address=args.address,
+                tag_source=args.tag_source, address=args.address, num_cpus=args.workers,
+                episodes_per_task=args.episodes_per_task)]
+        elif args.workers is not None and args.workers > 1:
+            if args.address is not None:
+                raise ValueError("--address names a Ray cluster; add --backend ray")
+            from baselines.evaluation_tasks import evaluate_in_processes
+
+            per_scenario = [records for records, _ in evaluate_in_processes(
+                [(args.policy, scenario, args.episodes, args.seed) for scenario in scenarios],
+                args.workers, tag_source=args.tag_source,
                 episodes_per_task=args.episodes_per_task)]
         else:
             if args.address is not None:
@@ -242,8 +255,13 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     p_eval.add_argument("--address", default=None,
                         help="with --backend ray: the cluster to join, e.g. 10.0.0.1:6379 "
                         "(default: RAY_ADDRESS, else a local Ray)")
+    p_eval.add_argument("--workers", type=positive_int, default=None,
+                        help="fly the episodes in this many local worker processes (default: "
+                        "1, this process); with --backend ray, the cores of the local Ray. "
+                        "The records are the same")
     p_eval.add_argument("--episodes-per-task", type=episode_count, default=10,
-                        help="with --backend ray: consecutive seeds per Ray task (default: 10)")
+                        help="with --workers or --backend ray: consecutive seeds per task "
+                        "(default: 10)")
     p_eval.set_defaults(func=_cmd_evaluate)
     # The other commands' modules import matplotlib, torch, OpenCV...: only the command
     # being run has its module imported and its arguments added, so that `uav-land

@@ -1,13 +1,11 @@
 """Evaluation sweeps on Ray: the protocol's episodes as Ray tasks, on one machine or a cluster.
 
 The local backend flies each scenario's seeds in order with one policy and one env. Here a
-sweep's ``(policy, scenario)`` jobs are cut into chunks of consecutive seeds and each chunk
-is one Ray task, which flies it exactly as the local backend would (a fresh env and policy,
-the protocol's seeds). The reference policy and PPO agents reset at every episode start,
-so an episode's record does not depend on which chunk flew it: the records equal the local
-backend's, field for field, except ``compute_per_step_ms``, which is a timing. The
-``random`` policy seeds its action stream once per sweep of a scenario, so its jobs stay
-one task each.
+sweep's ``(policy, scenario)`` jobs are cut into chunks of consecutive seeds
+(:mod:`baselines.evaluation_tasks`, which also flies them in local processes) and each
+chunk is one Ray task, which flies it exactly as the local backend would. The records
+equal the local backend's, field for field, except ``compute_per_step_ms``, which is a
+timing.
 
 * **Where it runs.** Without an address, :func:`connect` starts a local Ray with the
   machine's cores (``num_cpus`` to limit them). With ``address`` (``--address``) or the
@@ -33,13 +31,15 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 
-from baselines.evaluate import EpisodeRecord, episode_seeds
+from baselines.evaluate import EpisodeRecord
+from baselines.evaluation_tasks import (
+    DEFAULT_EPISODES_PER_TASK,
+    fly_chunk,
+    gather,
+    plan_tasks,
+)
 
 RAY_EXTRA_HINT = "the Ray backend needs Ray: pip install -e '.[ray]'"
-#: Seeds per task unless the caller chooses: small enough to spread a 100-episode scenario
-#: over 10 workers, large enough that the per-task start-up (an env and a policy) is a few
-#: per cent of the task.
-DEFAULT_EPISODES_PER_TASK = 10
 DEFAULT_MAX_RETRIES = 3
 
 
@@ -70,38 +70,6 @@ def connect(address: str | None = None, num_cpus: int | None = None) -> str:
     return "a local Ray"
 
 
-def plan_tasks(jobs: Sequence[tuple[str, str, int, int]], episodes_per_task: int
-               ) -> list[tuple[int, str, str, int, int]]:
-    """``(job index, policy, scenario, first seed, episodes)`` chunks of the
-    ``(policy, scenario, episodes, first_seed)`` jobs; ``random`` keeps one chunk a job."""
-    if (isinstance(episodes_per_task, bool) or not isinstance(episodes_per_task, int)
-            or episodes_per_task < 1):
-        raise ValueError(f"episodes_per_task must be a positive integer, got "
-                         f"{episodes_per_task!r}")
-    tasks = []
-    for index, (policy, scenario, episodes, first_seed) in enumerate(jobs):
-        seeds = episode_seeds(episodes, first_seed)
-        size = len(seeds) if policy == "random" else episodes_per_task
-        for start in range(0, len(seeds), size):
-            chunk = seeds[start:start + size]
-            tasks.append((index, policy, scenario, chunk[0], len(chunk)))
-    return tasks
-
-
-def _fly_chunk(policy: str, scenario: str, first_seed: int, episodes: int,
-               tag_source: str) -> tuple[list[EpisodeRecord], float]:
-    """One task: the local backend's evaluation of these seeds (runs in a Ray worker), and
-    the seconds it took."""
-    import time
-
-    from baselines.evaluate import evaluate
-
-    start = time.perf_counter()
-    records = evaluate(policy, scenario, episodes, first_seed, tag_source=tag_source,
-                       progress=False)
-    return records, time.perf_counter() - start
-
-
 def evaluate_on_ray(
     jobs: Sequence[tuple[str, str, int, int]],
     tag_source: str = "geometric",
@@ -118,7 +86,7 @@ def evaluate_on_ray(
     ray = _ray()
     tasks = plan_tasks(jobs, episodes_per_task)
     connect(address, num_cpus)
-    remote = ray.remote(max_retries=max_retries, retry_exceptions=False)(_fly_chunk)
+    remote = ray.remote(max_retries=max_retries, retry_exceptions=False)(fly_chunk)
     pending = {remote.remote(policy, scenario, first, n, tag_source): i
                for i, (_, policy, scenario, first, n) in enumerate(tasks)}
     chunks: dict[int, tuple[list[EpisodeRecord], float]] = {}
@@ -129,13 +97,7 @@ def evaluate_on_ray(
             for ref in done:
                 i = pending.pop(ref)
                 records, seconds = ray.get(ref)  # raises the task's own error, if any
-                if len(records) != tasks[i][4]:
-                    raise RuntimeError(f"task {tasks[i]} returned {len(records)} records")
                 chunks[i] = (records, seconds)
                 bar.update(len(records))
-    out: list[tuple[list[EpisodeRecord], float]] = [([], 0.0) for _ in jobs]
-    for i, (job, *_rest) in enumerate(tasks):  # tasks are in job and seed order
-        records, seconds = chunks[i]
-        out[job] = (out[job][0] + records, out[job][1] + seconds)
-    return out
+    return gather(jobs, tasks, chunks)
 

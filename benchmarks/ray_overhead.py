@@ -30,7 +30,8 @@ from pathlib import Path
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from baselines.arguments import positive_int  # noqa: E402
-from baselines.ray_backend import _fly_chunk, evaluate_on_ray, plan_tasks  # noqa: E402
+from baselines.evaluation_tasks import fly_chunk, plan_tasks  # noqa: E402
+from baselines.ray_backend import evaluate_on_ray  # noqa: E402
 from benchmarks._common import (  # noqa: E402
     RESULTS_DIR,
     add_out_argument,
@@ -51,7 +52,7 @@ def _noop(_: int = 0) -> int:
 def _pool_sweep(tasks, workers: int) -> float:
     start = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_fly_chunk, policy, scenario, first, n, "geometric")
+        futures = [pool.submit(fly_chunk, policy, scenario, first, n, "geometric")
                    for _, policy, scenario, first, n in tasks]
         records = [r for f in futures for r in f.result()[0]]
     assert len(records) == sum(t[4] for t in tasks)

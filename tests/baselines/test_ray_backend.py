@@ -14,7 +14,7 @@ import pytest
 ray = pytest.importorskip("ray")
 
 from baselines.evaluate import evaluate  # noqa: E402
-from baselines.ray_backend import evaluate_on_ray, plan_tasks  # noqa: E402
+from baselines.ray_backend import evaluate_on_ray  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -28,14 +28,6 @@ def _comparable(record) -> dict:
     fields = dataclasses.asdict(record)
     fields.pop("compute_per_step_ms")  # a timing, not a result
     return fields
-
-
-def test_tasks_are_chunks_of_consecutive_seeds_and_random_stays_whole():
-    tasks = plan_tasks([("reference", "circle", 5, 10), ("random", "circle", 5, 0)], 2)
-    assert tasks == [(0, "reference", "circle", 10, 2), (0, "reference", "circle", 12, 2),
-                     (0, "reference", "circle", 14, 1), (1, "random", "circle", 0, 5)]
-    with pytest.raises(ValueError, match="episodes_per_task must be a positive integer"):
-        plan_tasks([("reference", "circle", 5, 0)], 0)
 
 
 def test_records_equal_the_local_backends(local_ray):
@@ -58,7 +50,7 @@ def _task_workers() -> list[int]:
                 cmdline = (entry / "cmdline").read_bytes()
             except OSError:
                 continue
-            if cmdline.startswith(b"ray::_fly_chunk"):
+            if cmdline.startswith(b"ray::fly_chunk"):
                 pids.append(int(entry.name))
     return pids
 
