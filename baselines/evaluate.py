@@ -95,6 +95,18 @@ _REFERENCE_MODELS = {"reference": None, "reference:pad_motion": None,
                      "reference:fast_descent": "fast_descent_model"}
 
 
+def reference_policy_config(spec: str) -> Any:
+    """The :class:`~controllers.reference_policy.ReferencePolicyConfig` of a reference
+    policy's command-line name (``reference``, ``reference:constant_velocity``, ...)."""
+    from controllers.reference_policy import ReferencePolicyConfig
+
+    if spec not in _REFERENCE_MODELS:
+        raise ValueError(f"{spec!r} is not a reference policy; expected one of "
+                         f"{', '.join(_REFERENCE_MODELS)}")
+    model = _REFERENCE_MODELS[spec]
+    return ReferencePolicyConfig() if model is None else getattr(ReferencePolicyConfig, model)()
+
+
 def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
     """Build a policy from its command-line name: ``reference`` (the MPC pipeline with its
     pad-motion model; ``reference:pad_motion`` is the same policy), ``reference:constant_velocity``
@@ -106,11 +118,8 @@ def make_policy(spec: str, env: gym.Env, seed: int = 0) -> Any:
         raise TypeError(f"policy must be a string ({POLICY_CHOICES}), got {spec!r}")
     if spec in _REFERENCE_MODELS:
         from controllers import ReferencePolicy
-        from controllers.reference_policy import ReferencePolicyConfig
 
-        model = _REFERENCE_MODELS[spec]
-        return ReferencePolicy.for_env(
-            env, None if model is None else getattr(ReferencePolicyConfig, model)())
+        return ReferencePolicy.for_env(env, reference_policy_config(spec))
     if spec == "random":
         return RandomPolicy(env.action_space, seed)
     if spec.startswith("ppo:"):

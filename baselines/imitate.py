@@ -208,11 +208,12 @@ class Episodes:
                                        overrides=overrides or None,
                                        max_episode_steps=self.config.max_episode_steps)
             if self.teacher is None:
-                from baselines.evaluate import make_policy
+                from controllers import ReferencePolicy
 
-                # The recipe's teacher by its policy name (a recipe pins the one its
-                # shipped model learned from).
-                self.teacher = make_policy(self.config.teacher, self._envs[key])
+                # The recipe's teacher by its policy name and overrides (a recipe pins the
+                # one its shipped model learned from).
+                self.teacher = ReferencePolicy.for_env(self._envs[key],
+                                                       self.config.teacher_config())
         return self._envs[key]
 
     def fly(self, scenario: str, overrides: dict[str, Any], seed: int, student: Student,

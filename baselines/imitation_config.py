@@ -9,6 +9,8 @@ policy (:mod:`baselines.imitate`). Its sections::
     teacher: reference             # reference, reference:constant_velocity (the seed's
                                    # pad model, which the first students learned from) or
                                    # reference:fast_descent (lands sooner, less precisely)
+    teacher_overrides:             # optional: settings of that teacher changed, by dotted
+      mpc.position_weight: 28.0    # key (ReferencePolicyConfig.with_overrides)
     training_overrides:            # env overrides under every mixture component's own
       sensors.gps.noise_m: 0.0     # (the selection scenarios do not get them)
     student:                       # the SB3 PPO network the student is (so that
@@ -69,7 +71,7 @@ truth the student reads; the selection still flies the standard scenarios.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -81,8 +83,8 @@ from uav_land_env.wrappers import LEARNER_EXTRAS, LEARNER_LAYOUTS, learner_layou
 #: Teachers a recipe may name: the reference policy's command-line names.
 TEACHERS = ("reference", "reference:constant_velocity", "reference:fast_descent")
 
-_SECTIONS = {"obs_mode", "tag_source", "teacher", "student", "dagger", "curriculum", "selection",
-             "description", "training_overrides"}
+_SECTIONS = {"obs_mode", "tag_source", "teacher", "teacher_overrides", "student", "dagger",
+             "curriculum", "selection", "description", "training_overrides"}
 _STUDENT = {"net_arch", "activation_fn", "log_std_init", "norm_obs_keys", "gamma", "extras"}
 _DAGGER = {"iterations", "episodes_per_iteration", "teacher_share", "epochs",
            "min_gradient_steps", "batch_size", "learning_rate", "max_episode_steps",
@@ -140,6 +142,14 @@ class ImitationConfig:
     final_candidates: int = 0
     final_episodes: int = 6
     final_episodes_by_scenario: tuple[tuple[str, int], ...] = ()
+    teacher_overrides: dict[str, Any] = field(default_factory=dict)
+
+    def teacher_config(self) -> Any:
+        """The teacher's ``ReferencePolicyConfig``: the named teacher with
+        ``teacher_overrides``."""
+        from baselines.evaluate import reference_policy_config
+
+        return reference_policy_config(self.teacher).with_overrides(self.teacher_overrides)
 
     def final_episodes_of(self, scenario: str) -> int:
         """The final stage's episodes of one selection scenario."""
@@ -210,6 +220,11 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
     if teacher not in TEACHERS:
         raise ValueError(f"{path}: teacher must be one of {', '.join(TEACHERS)}, got "
                          f"{teacher!r}")
+    teacher_overrides = top.get("teacher_overrides") or {}
+    if not isinstance(teacher_overrides, dict):
+        raise ValueError(f"{path}: teacher_overrides must be a mapping of dotted reference "
+                         f"policy settings (e.g. mpc.position_weight: 28.0), got "
+                         f"{teacher_overrides!r}")
     tag_source = top.get("tag_source", "geometric")
     if tag_source not in ("geometric", "render"):
         raise ValueError(f"{path}: tag_source must be 'geometric' or 'render', got "
@@ -296,7 +311,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
     final_by_scenario = tuple(
         (name, _number(f"{path}: selection.final_episodes_by_scenario.{name}", count, 1, 100,
                        integer=True)) for name, count in by_scenario.items())
-    return ImitationConfig(
+    config = ImitationConfig(
         path=str(path), obs_mode=obs_mode, tag_source=tag_source, teacher=teacher,
         net_arch=tuple(net_arch), activation_fn=activation,
         log_std_init=_number(f"{path}: student.log_std_init",
@@ -328,6 +343,7 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
                                     dagger.get("near_pad_distance_m", 1.0), 0.0, 100.0),
         input_noise=input_noise,
         training_overrides=dict(training),
+        teacher_overrides=dict(teacher_overrides),
         advance_at_success=_number(f"{path}: curriculum.advance_at_success",
                                    curriculum.get("advance_at_success", 0.8), 0.0, 1.0),
         max_iterations_per_level=_number(
@@ -347,3 +363,8 @@ def load_imitation_config(path: str | Path) -> ImitationConfig:
                                integer=True),
         final_episodes_by_scenario=final_by_scenario,
     )
+    try:  # every teacher setting checked now, not when the first episode starts
+        config.teacher_config()
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}: teacher_overrides: {error}") from None
+    return config

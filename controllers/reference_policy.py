@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -240,6 +241,47 @@ class ReferencePolicyConfig:
         base = cls()
         base = replace(base, guidance=replace(base.guidance, descent_rate_per_m=0.3))
         return replace(base, **changes)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> ReferencePolicyConfig:
+        """This configuration with dotted overrides, e.g. ``{"mpc.position_weight": 28.0,
+        "guidance.descent_rate_per_m": 0.3, "tilt_aware_gear": False}`` (a section and its
+        field, or a top-level field). An unknown key is a ``ValueError`` naming it and the
+        valid names; every value is checked as the sections' own constructors check it."""
+        if not isinstance(overrides, Mapping):
+            raise TypeError(f"overrides must be a mapping of dotted keys to values, got "
+                            f"{overrides!r}")
+        top_names = {f.name for f in fields(self)}
+        sections: dict[str, dict[str, Any]] = {}
+        top: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if not isinstance(key, str):
+                raise TypeError(f"override keys are dotted names, got {key!r}")
+            section, _, name = key.partition(".")
+            if section not in top_names:
+                raise ValueError(f"unknown reference policy setting {key!r}; the top-level "
+                                 f"names are {sorted(top_names)}")
+            current = getattr(self, section)
+            if not name:
+                if is_dataclass(current):
+                    raise ValueError(f"{key!r} is a section; override one of its fields, "
+                                     f"e.g. {key}.{fields(current)[0].name}")
+                top[section] = value
+                continue
+            if not is_dataclass(current):
+                raise ValueError(f"unknown reference policy setting {key!r}: {section!r} "
+                                 f"is a value, not a section")
+            names = {f.name for f in fields(current)}
+            if name not in names:
+                raise ValueError(f"unknown reference policy setting {key!r}; {section} has "
+                                 f"{sorted(names)}")
+            sections.setdefault(section, {})[name] = value
+        changed = {}
+        for section, values in sections.items():
+            try:
+                changed[section] = replace(getattr(self, section), **values)
+            except (TypeError, ValueError) as error:  # name the section the value is in
+                raise type(error)(f"reference policy {section}: {error}") from None
+        return replace(self, **top, **changed)
 
     def __post_init__(self) -> None:
         for name in ("predict_pad_turn", "touchdown_velocity_gate", "tilt_aware_gear"):

@@ -422,6 +422,29 @@ def test_relative_action_labels_are_the_teachers_command_less_the_reference(
     assert np.max(np.abs(reference)) > 0.1  # the rover's motion was in the reference
 
 
+def test_teacher_overrides_change_the_teachers_settings(tmp_path: Path) -> None:
+    from baselines.imitate import Episodes
+
+    text = TINY.format(obs_mode="sensors").replace(
+        "student:", "teacher: reference:fast_descent\nteacher_overrides:\n"
+        "  mpc.position_weight: 28.0\nstudent:")
+    config = load_imitation_config(_write(tmp_path, text))
+    episodes = Episodes(config)
+    episodes.env("seed_straight", {})
+    teacher = episodes.teacher.config
+    assert teacher.mpc.position_weight == 28.0
+    assert teacher.guidance.descent_rate_per_m == 0.3  # the named teacher's own setting
+    episodes.close()
+    for block, message in [("teacher_overrides:\n  mpc.nope: 1.0\n", "teacher_overrides: "
+                            "unknown reference policy setting 'mpc.nope'"),
+                           ("teacher_overrides: [1]\n", "teacher_overrides must be a mapping")]:
+        bad = _write(tmp_path, TINY.format(obs_mode="sensors").replace("student:",
+                                                                      block + "student:"),
+                     "bad.yaml")
+        with pytest.raises(ValueError, match=message):
+            load_imitation_config(bad)
+
+
 def test_worker_processes_train_the_same_student(tmp_path: Path) -> None:
     # Two processes fly the episodes; the aggregated data, the fits and the selection are
     # the ones of a single process, so the weights and the history match.

@@ -557,3 +557,25 @@ def test_the_touchdown_tilt_limits_are_checked() -> None:
         ReferencePolicyConfig(tipping_tilt_rise_rad=float("nan"))
     with pytest.raises(ValueError, match="tipping_level_gain_mps"):
         ReferencePolicyConfig(tipping_level_gain_mps=-1.0)
+
+
+def test_dotted_overrides_change_one_setting_and_name_bad_keys():
+    from controllers.reference_policy import ReferencePolicyConfig
+
+    base = ReferencePolicyConfig()
+    changed = base.with_overrides({"mpc.position_weight": 28.0, "tilt_aware_gear": False,
+                                   "guidance.descent_rate_per_m": 0.3})
+    assert changed.mpc.position_weight == 28.0 and changed.tilt_aware_gear is False
+    assert changed.guidance.descent_rate_per_m == 0.3
+    # Everything else is the base's, the MPC's own non-default lag included.
+    assert changed.mpc.velocity_lag_s == base.mpc.velocity_lag_s
+    assert changed.guidance.target_altitude_m == base.guidance.target_altitude_m
+    assert base.with_overrides({}) == base
+    for bad, message in [({"mpc.nope": 1.0}, "mpc has"), ({"nope": 1.0}, "top-level names"),
+                         ({"mpc": 1.0}, "is a section"),
+                         ({"mpc.position_weight": -1.0}, "reference policy mpc: position_weight"),
+                         ({"footprint_fraction.x": 1.0}, "is a value, not a section")]:
+        with pytest.raises(ValueError, match=message):
+            base.with_overrides(bad)
+    with pytest.raises(TypeError, match="tilt_aware_gear must be a bool"):
+        base.with_overrides({"tilt_aware_gear": "yes"})
