@@ -144,7 +144,7 @@ def test_policy_kwargs_string_and_mapping_agree(tmp_path):
         ("    max_episode_steps: 40", "    learner_extras: [battery_reserve]",
          r"learner_extras needs learner_observation: true"),
         ("    max_episode_steps: 40", "    learner_observation: true\n    learner_extras: [x]",
-         r"learner_extras must be a list of optional learner features from \['battery_res"),
+         r"learner_extras must be a list of optional learner features from \[.*'battery_reserve'"),
     ],
 )
 def test_bad_hyperparameters_are_named(tmp_path, old, new, match):
