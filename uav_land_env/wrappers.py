@@ -639,15 +639,10 @@ class BatchedLearnerFeatures:
         each slot's command sent)."""
         if np.ndim(action) == 1:
             return self.slots[0].to_world(action)
-        slots = self.slots[:len(action)]
-        world = heading_action_to_world(action, np.array([slot.heading_yaw_rad
-                                                          for slot in slots]))
-        if slots and slots[0].relative_actions:
-            world[:, :2] += np.array([slot._reference_world for slot in slots],
-                                     dtype=np.float32)
-        for slot, command in zip(self.slots, world, strict=False):  # more slots than rows: ok
-            slot.record_command(command)
-        return world
+        # Row by row through each slot's own features (more slots than rows: ok), so that
+        # a batch sends exactly what one env would, relative actions included.
+        rows = [slot.to_world(row) for slot, row in zip(self.slots, action, strict=False)]
+        return np.asarray(rows, dtype=np.float32).reshape(-1, 4)
 
 
 class LearnerObservation(gym.Wrapper):
